@@ -1,0 +1,19 @@
+# lamina_daemon: config, planner, scan session, journal, level assembly; the
+# laminad binary is only main() wiring these parts.
+lamina_add_library(lamina_daemon
+  SOURCES
+    cli.cpp
+    logging.cpp
+  DEPS
+    lamina_reconstruct
+    lamina_drivers
+    lamina_sim
+    lamina_protocol
+    tomlplusplus::tomlplusplus
+    spdlog::spdlog
+)
+
+lamina_add_executable(laminad
+  SOURCES main.cpp
+  DEPS lamina_daemon
+)

@@ -1,0 +1,11 @@
+# lamina_drivers: the Device interface and the GRBL, Modbus and arm drivers.
+lamina_add_library(lamina_drivers
+  SOURCES
+    device.cpp
+    envelope.cpp
+    errors.cpp
+  DEPS
+    lamina::boost
+    PkgConfig::MODBUS
+    spdlog::spdlog
+)

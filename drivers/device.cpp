@@ -1,0 +1,18 @@
+#include "drivers/device.hpp"
+
+namespace lamina::drivers {
+
+const char* to_string(DeviceState s) noexcept {
+  switch (s) {
+    case DeviceState::disconnected: return "disconnected";
+    case DeviceState::idle: return "idle";
+    case DeviceState::homing: return "homing";
+    case DeviceState::moving: return "moving";
+    case DeviceState::probing: return "probing";
+    case DeviceState::hold: return "hold";
+    case DeviceState::alarm: return "alarm";
+  }
+  return "unknown";
+}
+
+}  // namespace lamina::drivers

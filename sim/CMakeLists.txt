@@ -1,0 +1,16 @@
+# lamina_sim: part models, probe physics, fault injection, device emulators on
+# a pty / TCP, and the in-process SimDevice. CGAL only PRIVATE.
+lamina_add_library(lamina_sim
+  SOURCES
+    part_spec.cpp
+  DEPS
+    lamina_drivers
+    spdlog::spdlog
+  PRIVATE_DEPS
+    lamina::cgal
+)
+
+lamina_add_executable(lamina-sim
+  SOURCES main.cpp
+  DEPS lamina_sim
+)

@@ -1,0 +1,42 @@
+# Tests mirror the source tree: tests/<folder>/ builds one GoogleTest binary,
+# lamina_<folder>_tests, whose cases CTest lists one by one.
+include(GoogleTest)
+
+# lamina_add_test_binary(FOLDER SOURCES... DEPS ...)
+function(lamina_add_test_binary folder)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  set(target lamina_${folder}_tests)
+  add_executable(${target} ${ARG_SOURCES})
+  target_link_libraries(${target} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gmock GTest::gtest_main lamina::warnings)
+  target_include_directories(${target} PRIVATE ${PROJECT_SOURCE_DIR})
+  target_compile_definitions(${target} PRIVATE
+    LAMINA_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    LAMINA_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  gtest_discover_tests(${target}
+    TEST_PREFIX "${folder}."
+    DISCOVERY_MODE PRE_TEST
+    DISCOVERY_TIMEOUT 60
+    PROPERTIES LABELS "${folder}" TIMEOUT 300)
+endfunction()
+
+# lamina_add_scenario(NAME SCRIPT [LABELS ...]): a shell scenario that runs the
+# real binaries the way a user would; it gets the build dir as $1.
+function(lamina_add_scenario name script)
+  cmake_parse_arguments(ARG "" "" "LABELS" ${ARGN})
+  add_test(NAME scenario.${name} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/${script} ${PROJECT_BINARY_DIR})
+  set_tests_properties(scenario.${name} PROPERTIES LABELS "scenario;${ARG_LABELS}" TIMEOUT 600
+    ENVIRONMENT "LAMINA_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+endfunction()
+
+if(LAMINA_TESTS)
+  add_subdirectory(reconstruct)
+  add_subdirectory(drivers)
+  add_subdirectory(sim)
+  add_subdirectory(protocol)
+  add_subdirectory(daemon)
+  lamina_add_scenario(command_lines scenarios/command_lines.sh)
+endif()
+if(LAMINA_BENCH)
+  add_subdirectory(bench)
+endif()
+add_subdirectory(fuzz)

@@ -1,0 +1,10 @@
+# Benchmarks print figures; CI builds them but does not run them.
+#   ./build/release/tests/bench/bench_<name>
+# lamina_add_bench(NAME SOURCES ... DEPS ...)
+function(lamina_add_bench name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(bench_${name} ${ARG_SOURCES})
+  target_link_libraries(bench_${name} PRIVATE ${ARG_DEPS} benchmark::benchmark benchmark::benchmark_main lamina::warnings)
+endfunction()
+
+lamina_add_bench(geometry SOURCES geometry_bench.cpp DEPS lamina_reconstruct)

@@ -1,0 +1,5 @@
+lamina_add_test_binary(reconstruct
+  SOURCES
+    geometry_test.cpp
+  DEPS lamina_reconstruct
+)
