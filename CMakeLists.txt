@@ -23,6 +23,7 @@ endif()
 
 include(cmake/LaminaOptions.cmake)
 include(cmake/LaminaDependencies.cmake)
+include(cmake/LaminaData.cmake)
 
 configure_file(cmake/version.hpp.in ${PROJECT_BINARY_DIR}/generated/lamina/version.hpp @ONLY)
 

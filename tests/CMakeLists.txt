@@ -11,7 +11,8 @@ function(lamina_add_test_binary folder)
   target_include_directories(${target} PRIVATE ${PROJECT_SOURCE_DIR})
   target_compile_definitions(${target} PRIVATE
     LAMINA_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-    LAMINA_BINARY_DIR="${PROJECT_BINARY_DIR}")
+    LAMINA_BINARY_DIR="${PROJECT_BINARY_DIR}"
+    LAMINA_CGAL_MESHES="${LAMINA_CGAL_MESHES}")
   gtest_discover_tests(${target}
     TEST_PREFIX "${folder}."
     DISCOVERY_MODE PRE_TEST

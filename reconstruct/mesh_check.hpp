@@ -1,0 +1,37 @@
+#pragma once
+// Invariants of a skin: what every geometry test asserts and what the report
+// prints (closed, manifold, oriented, free of self-intersections, topology).
+
+#include <cstddef>
+
+#include "reconstruct/mesh.hpp"
+
+namespace lamina::reconstruct {
+
+struct MeshCheck {
+  std::size_t vertices = 0, edges = 0, triangles = 0;
+  std::size_t boundary_edges = 0;        ///< edges with one triangle
+  std::size_t non_manifold_edges = 0;    ///< edges with more than two triangles
+  std::size_t non_manifold_vertices = 0; ///< vertices whose link is not one fan
+  std::size_t degenerate_triangles = 0;  ///< zero area or repeated index
+  std::size_t self_intersections = 0;    ///< pairs of intersecting non-adjacent triangles
+  std::size_t boundary_loops = 0;
+  std::size_t components = 0;            ///< connected components (by shared edges)
+  bool closed = false;                   ///< no boundary edges
+  bool manifold = false;                 ///< no non-manifold edges or vertices
+  bool oriented = false;                 ///< every interior edge used once in each direction
+  bool outward = false;                  ///< closed and every component encloses positive volume
+  long euler_characteristic = 0;         ///< V - E + F
+  long genus = -1;                       ///< total genus when closed and manifold, else -1
+  double area = 0;                       ///< mm^2
+  double volume = 0;                     ///< mm^3, signed (positive for outward orientation)
+};
+
+/// Computes every field above. Uses CGAL inside for self-intersections.
+MeshCheck check_mesh(const TriangleMesh& mesh);
+
+/// Symmetric Hausdorff distance between two meshes, mm, sampled densely
+/// enough to be within `precision_mm` of the true value.
+double hausdorff_distance(const TriangleMesh& a, const TriangleMesh& b, double precision_mm);
+
+}  // namespace lamina::reconstruct
