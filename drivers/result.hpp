@@ -29,6 +29,8 @@ public:
   const Error& error() const& { return std::get<1>(storage_); }
   const T& operator*() const& { return value(); }
   const T* operator->() const { return &value(); }
+  T* operator->() { return &value(); }
+  T& operator*() & { return value(); }
 
 private:
   std::variant<T, Error> storage_;

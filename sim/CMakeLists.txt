@@ -2,7 +2,9 @@
 # a pty / TCP, and the in-process SimDevice. CGAL only PRIVATE.
 lamina_add_library(lamina_sim
   SOURCES
+    fault_spec.cpp
     part_spec.cpp
+    pty.cpp
   DEPS
     lamina_drivers
     spdlog::spdlog

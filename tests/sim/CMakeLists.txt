@@ -1,5 +1,7 @@
 lamina_add_test_binary(sim
   SOURCES
+    fault_spec_test.cpp
     part_spec_test.cpp
+    pty_test.cpp
   DEPS lamina_sim
 )
