@@ -4,6 +4,7 @@
 lamina_add_library(lamina_reconstruct
   SOURCES
     geometry.cpp
+    mesh_check.cpp
   DEPS
     spdlog::spdlog
   PRIVATE_DEPS

@@ -1,5 +1,6 @@
 lamina_add_test_binary(reconstruct
   SOURCES
     geometry_test.cpp
+    mesh_check_test.cpp
   DEPS lamina_reconstruct
 )
