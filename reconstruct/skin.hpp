@@ -1,0 +1,113 @@
+#pragma once
+// The skin: the surface grown level by level from the contours (DESIGN.md
+// section 1). The daemon feeds levels one at a time; the offline tool calls
+// reconstruct() once.
+//
+//   Skin skin(options, logger);
+//   if (auto s = skin.add_level(level); !s) handle(*s.error);   // bad input: skin unchanged
+//   TriangleMesh partial = skin.mesh();   // open at the lowest and highest level
+//   skin.insert_level(refined);           // one slab replaced by two
+//   skin.finish();                        // caps the two ends: closed 2-manifold
+//
+// Errors are values (Status, Result): no call throws on bad input, and a
+// failed call leaves the Skin exactly as it was.
+//
+// Cost: add_level and insert_level touch only the new level and the one or
+// two slabs next to it (triangles are stored per slab); mesh() assembles
+// everything and is O(total size).
+
+#include <cstddef>
+#include <memory>
+#include <vector>
+
+#include "reconstruct/contour_set.hpp"
+#include "reconstruct/error.hpp"
+#include "reconstruct/level.hpp"
+#include "reconstruct/mesh.hpp"
+#include "reconstruct/transition.hpp"
+#include "reconstruct/warning.hpp"
+
+namespace spdlog {
+class logger;
+}
+
+namespace lamina::reconstruct {
+
+struct SkinOptions {
+  LevelOptions level;
+  std::size_t tube_band = 24;        ///< half width of the tiling DP band, in points
+  double plateau_fraction = 0.6;     ///< shelf share of a group's area above which a near-coincident step is a plateau
+};
+
+struct LevelReport {
+  double z = 0;
+  std::size_t source_line = 0;
+  std::size_t contours = 0, points = 0;
+  std::size_t outer_walls = 0, holes = 0;
+  int max_depth = 0;                 ///< deepest forest node (2 = island in a hole)
+  double material_area_mm2 = 0;
+  ContourRepairs repairs;
+  std::vector<Warning> warnings;
+};
+
+struct SlabReport {
+  double lower_z = 0, upper_z = 0;
+  std::vector<Transition> transitions;   ///< one per connected group of the correspondence
+  bool ambiguous = false;                ///< some transition is n:m, or several critical points
+  std::vector<Warning> warnings;
+  std::size_t triangles = 0;
+};
+
+struct SkinReport {
+  std::vector<LevelReport> levels;       ///< by increasing z
+  std::vector<SlabReport> slabs;         ///< by increasing z
+  bool finished = false;
+  long implied_euler_characteristic = 0; ///< from end caps and transitions (meaningful when no slab is ambiguous)
+  std::size_t ambiguous_slabs = 0;
+};
+
+class Skin {
+ public:
+  explicit Skin(SkinOptions options = {}, std::shared_ptr<spdlog::logger> logger = nullptr);
+  ~Skin();
+  Skin(Skin&&) noexcept;
+  Skin& operator=(Skin&&) noexcept;
+  Skin(const Skin&) = delete;
+  Skin& operator=(const Skin&) = delete;
+
+  /// Adds a level at any z not already in the skin (usually below the lowest
+  /// or above the highest; a z between two levels behaves as insert_level).
+  Status add_level(const RawLevel& level);
+  /// Adds a level strictly between two existing levels: their slab is
+  /// replaced by two (adaptive refinement). kNotBetweenLevels otherwise.
+  Status insert_level(const RawLevel& level);
+  /// Caps the lowest and highest levels: mesh() is then closed. Levels may
+  /// still be added or inserted afterwards; the caps follow the ends.
+  Status finish();
+  bool finished() const noexcept;
+
+  std::size_t level_count() const noexcept;
+  std::vector<double> level_z() const;          ///< increasing
+  /// The skin as one mesh: open at both end levels until finish(). O(total).
+  TriangleMesh mesh() const;
+  SkinReport report() const;
+  /// Report of the slab whose lower level is `lower_z`, nullptr if none. O(log n).
+  const SlabReport* slab_report(double lower_z) const;
+  const LevelReport* level_report(double z) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+struct Reconstruction {
+  TriangleMesh mesh;
+  SkinReport report;
+};
+
+/// One-shot reconstruction for the offline tool: sorts the levels by z
+/// (duplicates are an error naming both lines), adds them, finishes.
+Result<Reconstruction> reconstruct(const ContourSet& contours, const SkinOptions& options = {},
+                                   std::shared_ptr<spdlog::logger> logger = nullptr);
+
+}  // namespace lamina::reconstruct
