@@ -88,7 +88,6 @@ enum class ModbusAlarm : std::uint16_t {
   probe_in_contact = 2,  ///< a probe move started touching, or a move would collide
   not_homed = 3,         ///< go before home
   bad_request = 4,       ///< unknown mode, zero feed
-  stopped = 5,           ///< stop while moving (cleared by the next good move)
 };
 const char* to_string(ModbusAlarm alarm) noexcept;
 

@@ -3,6 +3,7 @@
 lamina_add_library(lamina_sim
   SOURCES
     fault_spec.cpp
+    modbus_emulator.cpp
     part_spec.cpp
     pty.cpp
   DEPS
