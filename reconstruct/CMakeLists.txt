@@ -5,6 +5,7 @@ lamina_add_library(lamina_reconstruct
   SOURCES
     geometry.cpp
     mesh_check.cpp
+    mesh_io.cpp
   DEPS
     spdlog::spdlog
   PRIVATE_DEPS

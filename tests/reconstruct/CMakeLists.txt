@@ -2,5 +2,6 @@ lamina_add_test_binary(reconstruct
   SOURCES
     geometry_test.cpp
     mesh_check_test.cpp
+    mesh_io_test.cpp
   DEPS lamina_reconstruct
 )

@@ -1,9 +1,14 @@
 #include "reconstruct/mesh_check.hpp"
 
 #include <cmath>
+#include <cstdio>
+#include <filesystem>
 #include <numbers>
+#include <string>
 
 #include <gtest/gtest.h>
+
+#include "reconstruct/mesh_io.hpp"
 
 namespace lamina::reconstruct {
 namespace {
@@ -244,6 +249,39 @@ TEST(Hausdorff, IsSymmetric) {
   EXPECT_NEAR(hausdorff_distance(big, small, 1e-3), expected, 2e-3);
   EXPECT_NEAR(hausdorff_distance(small, big, 1e-3), expected, 2e-3);
 }
+
+// The development meshes (DESIGN.md section 6): their topology, read from the
+// data rather than taken on trust (handle is a sphere: genus 0).
+struct KnownMesh {
+  const char* name;
+  long genus;
+  std::size_t components;
+};
+
+class DevelopmentMesh : public ::testing::TestWithParam<KnownMesh> {};
+
+TEST_P(DevelopmentMesh, HasTheExpectedTopology) {
+  const KnownMesh known = GetParam();
+  const TriangleMesh mesh = read_mesh_file(std::filesystem::path(LAMINA_CGAL_MESHES) / (std::string(known.name) + ".off"));
+  const MeshCheck c = check_mesh(mesh);
+  EXPECT_TRUE(c.closed);
+  EXPECT_TRUE(c.manifold);
+  EXPECT_TRUE(c.oriented);
+  EXPECT_TRUE(c.outward);
+  EXPECT_EQ(c.self_intersections, 0u);
+  EXPECT_EQ(c.genus, known.genus);
+  EXPECT_EQ(c.components, known.components);
+  std::printf("%s: V %zu F %zu chi %ld genus %ld components %zu self-intersections %zu degenerate %zu outward %d\n",
+              known.name, c.vertices, c.triangles, c.euler_characteristic, c.genus, c.components,
+              c.self_intersections, c.degenerate_triangles, c.outward);
+}
+
+INSTANTIATE_TEST_SUITE_P(Cgal, DevelopmentMesh,
+                         ::testing::Values(KnownMesh{"sphere966", 0, 1}, KnownMesh{"handle", 0, 1},
+                                           KnownMesh{"rotor_small", 1, 1}, KnownMesh{"knot1", 1, 1},
+                                           KnownMesh{"femur", 2, 1}, KnownMesh{"elephant", 3, 1},
+                                           KnownMesh{"couplingdown", 9, 1}),
+                         [](const auto& info) { return std::string(info.param.name); });
 
 }  // namespace
 }  // namespace lamina::reconstruct
