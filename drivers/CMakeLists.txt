@@ -4,6 +4,7 @@ lamina_add_library(lamina_drivers
     device.cpp
     envelope.cpp
     errors.cpp
+    modbus_device.cpp
     modbus_map.cpp
   DEPS
     lamina::boost
