@@ -32,6 +32,7 @@ add_subdirectory(reconstruct)
 add_subdirectory(drivers)
 add_subdirectory(sim)
 add_subdirectory(protocol)
+add_subdirectory(protocol/view)
 add_subdirectory(daemon)
 
 if(LAMINA_TESTS OR LAMINA_BENCH OR LAMINA_FUZZ)

@@ -1,0 +1,320 @@
+// Lamina live view: follows a scan from GET /api/v1/* and the /api/v1/events
+// WebSocket, and draws the growing skin with three.js (served by laminad
+// itself under /view/three/, never from a CDN).
+import * as THREE from 'three';
+import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
+import { PLYLoader } from 'three/addons/loaders/PLYLoader.js';
+
+const $ = (id) => document.getElementById(id);
+const TOKEN_KEY = 'lamina.token';
+
+// What a test (or a curious user) can read: window.lamina.
+const view = {
+  revision: 0,          // revision of the mesh drawn
+  triangles: 0,         // triangles of the mesh drawn
+  lastSeq: 0,           // last event sequence number seen
+  role: null,           // 'viewer' | 'operator' once known
+  lastUpdateMs: null,   // mesh event -> mesh drawn, ms
+  meshLoads: 0,
+};
+window.lamina = view;
+
+// ---- token: from the URL fragment (never sent to the server), kept for this tab only
+function takeToken() {
+  const match = /(?:^#|&)token=([^&]*)/.exec(location.hash);
+  if (match) {
+    sessionStorage.setItem(TOKEN_KEY, decodeURIComponent(match[1]));
+    history.replaceState(null, '', location.pathname + location.search);
+  }
+  return sessionStorage.getItem(TOKEN_KEY);
+}
+let token = takeToken();
+
+function api(path, options = {}) {
+  const headers = Object.assign({}, options.headers || {}, { Authorization: `Bearer ${token}` });
+  return fetch(path, Object.assign({}, options, { headers, cache: 'no-store' }));
+}
+
+class Refused extends Error {
+  constructor(status) {
+    super(status === 401 ? 'The token was refused (401 Unauthorized).'
+                         : 'This token may not do that (403 Forbidden).');
+    this.status = status;
+  }
+}
+async function apiJson(path, options) {
+  const response = await api(path, options);
+  if (response.status === 401 || response.status === 403) throw new Refused(response.status);
+  if (!response.ok) throw new Error(`${path}: HTTP ${response.status}`);
+  return response.json();
+}
+
+// ---- messages panel
+function message(text, kind = 'info') {
+  const item = document.createElement('li');
+  item.className = kind;
+  item.textContent = `${new Date().toLocaleTimeString()} ${text}`;
+  const list = $('messages');
+  list.prepend(item);
+  while (list.children.length > 200) list.lastChild.remove();
+}
+
+function showAuth(text) {
+  $('auth').hidden = false;
+  $('auth-message').textContent = text;
+  $('auth-message').className = 'refused';
+}
+
+// ---- 3D scene: machine Z is up
+const scene = new THREE.Scene();
+scene.background = new THREE.Color(0x16181d);
+const camera = new THREE.PerspectiveCamera(40, 1, 0.1, 10000);
+camera.up.set(0, 0, 1);
+camera.position.set(250, -250, 200);
+const renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+renderer.setPixelRatio(Math.min(window.devicePixelRatio, 2));
+$('viewport').prepend(renderer.domElement);
+const controls = new OrbitControls(camera, renderer.domElement);
+controls.enableDamping = true;
+controls.screenSpacePanning = true;
+
+scene.add(new THREE.HemisphereLight(0xdde6ff, 0x30281e, 1.2));
+const keyLight = new THREE.DirectionalLight(0xffffff, 2.0);
+keyLight.position.set(1, -0.6, 1.4);
+camera.add(keyLight);          // the light follows the eye so the shape always reads
+scene.add(camera);
+
+const skinMaterial = new THREE.MeshStandardMaterial({ color: 0xb8c4d6, roughness: 0.55, metalness: 0.05,
+                                                      side: THREE.DoubleSide });
+const skin = new THREE.Mesh(new THREE.BufferGeometry(), skinMaterial);
+scene.add(skin);
+const contours = new THREE.Group();
+scene.add(contours);
+const stylus = new THREE.Mesh(new THREE.SphereGeometry(1.5, 16, 12),
+                              new THREE.MeshBasicMaterial({ color: 0xff4081 }));
+stylus.visible = false;
+scene.add(stylus);
+let fitted = false;
+
+function resize() {
+  const box = $('viewport').getBoundingClientRect();
+  renderer.setSize(box.width, box.height, false);
+  camera.aspect = box.width / Math.max(box.height, 1);
+  camera.updateProjectionMatrix();
+}
+window.addEventListener('resize', resize);
+resize();
+
+function fit() {
+  const box = new THREE.Box3();
+  if (skin.geometry.getAttribute('position')) box.expandByObject(skin);
+  box.expandByObject(contours);
+  if (box.isEmpty()) return false;
+  const sphere = box.getBoundingSphere(new THREE.Sphere());
+  const distance = sphere.radius / Math.sin(THREE.MathUtils.degToRad(camera.fov / 2));
+  const direction = new THREE.Vector3(1, -1, 0.8).normalize();
+  controls.target.copy(sphere.center);
+  camera.position.copy(sphere.center).addScaledVector(direction, distance);
+  camera.near = distance / 100;
+  camera.far = distance * 100;
+  camera.updateProjectionMatrix();
+  return true;
+}
+$('fit').addEventListener('click', fit);
+
+renderer.setAnimationLoop(() => {
+  controls.update();
+  renderer.render(scene, camera);
+});
+
+// ---- status
+function seconds(s) {
+  if (s === undefined || s === null || !isFinite(s)) return '—';
+  const m = Math.floor(s / 60);
+  return m > 0 ? `${m} min ${Math.round(s % 60)} s` : `${s.toFixed(1)} s`;
+}
+function renderStatus(status) {
+  $('state').textContent = status.state;
+  $('levels-done').textContent = String(status.levels_done ?? 0);
+  $('levels-planned').textContent = String(status.levels_planned ?? 0);
+  $('hits').textContent = String(status.hits ?? 0);
+  $('elapsed').textContent = seconds(status.machine_time_s);
+  $('remaining').textContent = seconds(status.remaining_machine_time_s);
+  const planned = status.levels_planned || 0;
+  const percent = planned > 0 ? Math.min(100, (100 * (status.levels_done || 0)) / planned) : 0;
+  $('progress').firstElementChild.style.width = `${percent}%`;
+  $('progress').setAttribute('aria-valuenow', String(Math.round(percent)));
+  const position = status.device_position;
+  if (Array.isArray(position) && position.length === 3) {
+    stylus.position.set(position[0], position[1], position[2]);
+    stylus.visible = true;
+  }
+  if (status.mesh_revision && status.mesh_revision !== view.revision) loadMesh();
+}
+async function refreshStatus() {
+  renderStatus(await apiJson('/api/v1/status'));
+}
+
+// ---- mesh: fetched again only when its revision changes
+let meshLoading = null;
+let meshAgain = false;
+let meshEventAt = null;
+const loader = new PLYLoader();
+function loadMesh() {
+  if (meshLoading) { meshAgain = true; return meshLoading; }
+  meshLoading = (async () => {
+    try {
+      const response = await api('/api/v1/mesh?format=ply');
+      if (response.status === 401 || response.status === 403) throw new Refused(response.status);
+      if (response.status === 404) return;   // no mesh yet
+      if (!response.ok) throw new Error(`mesh: HTTP ${response.status}`);
+      const revision = Number(response.headers.get('X-Lamina-Revision'));
+      const geometry = loader.parse(await response.arrayBuffer());
+      geometry.computeVertexNormals();
+      skin.geometry.dispose();
+      skin.geometry = geometry;
+      view.triangles = geometry.index ? geometry.index.count / 3 : geometry.getAttribute('position').count / 3;
+      view.revision = revision;
+      view.meshLoads += 1;
+      $('triangles').textContent = String(view.triangles);
+      $('revision').textContent = String(revision);
+      if (meshEventAt !== null) { view.lastUpdateMs = performance.now() - meshEventAt; meshEventAt = null; }
+      if (!fitted) fitted = fit();
+    } finally {
+      meshLoading = null;
+      if (meshAgain) { meshAgain = false; loadMesh(); }
+    }
+  })().catch(onError);
+  return meshLoading;
+}
+
+// ---- levels: contours coloured by the transition of the slab above
+const TRANSITION_COLOURS = {
+  tube: 0x4caf50, birth: 0x2196f3, death: 0x2196f3, branch: 0xff9800, merge: 0xff9800,
+  'croissant-donut': 0x9c27b0, croissant_donut: 0x9c27b0, ambiguous: 0xf44336, none: 0x9e9e9e,
+};
+function levelColour(level) {
+  const above = level.transition_above;
+  if (level.refined) return 0xffeb3b;
+  if (!above) return TRANSITION_COLOURS.none;
+  if (above.ambiguous) return TRANSITION_COLOURS.ambiguous;
+  const kinds = above.kinds || [];
+  for (const k of ['croissant-donut', 'croissant_donut', 'branch', 'merge', 'birth', 'death', 'tube'])
+    if (kinds.includes(k)) return TRANSITION_COLOURS[k];
+  return TRANSITION_COLOURS.none;
+}
+let levelsTimer = null;
+function refreshLevelsSoon() {
+  clearTimeout(levelsTimer);
+  levelsTimer = setTimeout(() => refreshLevels().catch(onError), 150);
+}
+async function refreshLevels() {
+  const levels = await apiJson('/api/v1/levels');
+  for (const child of [...contours.children]) { child.geometry.dispose(); child.material.dispose(); }
+  contours.clear();
+  for (const level of levels) {
+    const material = new THREE.LineBasicMaterial({ color: levelColour(level) });
+    for (const contour of level.contours || []) {
+      const points = (contour.points || contour).map(([x, y]) => new THREE.Vector3(x, y, level.z));
+      if (points.length < 2) continue;
+      contours.add(new THREE.LineLoop(new THREE.BufferGeometry().setFromPoints(points), material));
+    }
+  }
+  if (!fitted) fitted = fit();
+}
+
+// ---- events: WebSocket, resumed with ?since=N after a drop
+let socket = null;
+let backoffMs = 500;
+function connectEvents() {
+  const scheme = location.protocol === 'https:' ? 'wss' : 'ws';
+  const since = view.lastSeq > 0 ? `?since=${view.lastSeq}` : '';
+  // Browsers cannot set Authorization on a WebSocket: the token travels in
+  // Sec-WebSocket-Protocol as "bearer.<token>" beside "lamina.events.v1".
+  socket = new WebSocket(`${scheme}://${location.host}/api/v1/events${since}`,
+                         ['lamina.events.v1', `bearer.${token}`]);
+  socket.onopen = () => { backoffMs = 500; };
+  socket.onmessage = (event) => onEvent(JSON.parse(event.data));
+  socket.onclose = (event) => {
+    socket = null;
+    if (event.code === 4401 || event.code === 4403) { showAuth('The token was refused by the event stream.'); return; }
+    setTimeout(connectEvents, backoffMs);
+    backoffMs = Math.min(backoffMs * 2, 10000);
+  };
+}
+function onEvent(event) {
+  if (typeof event.seq === 'number') view.lastSeq = event.seq;
+  switch (event.type) {
+    case 'state': $('state').textContent = event.state; refreshStatus().catch(onError); break;
+    case 'level_started': if (event.z !== undefined) message(`level z=${Number(event.z).toFixed(3)} started`); break;
+    case 'level_done': refreshStatus().catch(onError); refreshLevelsSoon(); break;
+    case 'slab': refreshLevelsSoon(); break;
+    case 'mesh':
+      if (event.revision !== view.revision) { meshEventAt = performance.now(); loadMesh(); }
+      break;
+    case 'refine': message(`refining: ${event.reason || `level z=${event.z}`}`, 'warning'); refreshLevelsSoon(); break;
+    case 'warning': message(event.message || JSON.stringify(event), 'warning'); break;
+    case 'fault': message(`fault: ${event.reason || event.message || ''}`, 'fault'); refreshStatus().catch(onError); break;
+    case 'stylus':
+      if (Array.isArray(event.position)) { stylus.position.set(...event.position); stylus.visible = true; }
+      break;
+    case 'resync': refreshAll(); break;
+    default: break;
+  }
+}
+
+// ---- operator actions: shown only for an operator token
+async function post(path) {
+  const response = await api(path, { method: 'POST' });
+  if (!response.ok) {
+    const body = await response.json().catch(() => ({}));
+    message(`${path}: ${response.status} ${body.error || body.message || ''}`, 'fault');
+  }
+}
+$('pause').addEventListener('click', () => post('/api/v1/scan/pause'));
+$('resume').addEventListener('click', () => post('/api/v1/scan/resume'));
+$('abort').addEventListener('click', () => {
+  if (confirm('Abort the scan? The machine stops; the data taken so far is kept.')) post('/api/v1/scan/abort');
+});
+
+function onError(error) {
+  if (error instanceof Refused) {
+    showAuth(error.message);
+    return;
+  }
+  message(String(error.message || error), 'fault');
+}
+
+async function refreshAll() {
+  await refreshStatus();
+  await Promise.all([refreshLevels(), loadMesh()]);
+}
+
+let following = false;   // events and status polling run once per page
+async function start() {
+  if (!token) { showAuth('A token is needed to follow the scan.'); return; }
+  try {
+    await refreshAll();
+  } catch (error) { onError(error); return; }
+  $('auth').hidden = true;
+  try {
+    const me = await apiJson('/api/v1/whoami');
+    view.role = me.role;
+  } catch (error) { view.role = 'viewer'; }
+  $('operator').hidden = view.role !== 'operator';
+  if (!following) {
+    following = true;
+    connectEvents();
+    setInterval(() => refreshStatus().catch(onError), 2000);
+  }
+}
+
+$('token-form').addEventListener('submit', (event) => {
+  event.preventDefault();
+  token = $('token-input').value.trim();
+  sessionStorage.setItem(TOKEN_KEY, token);
+  $('token-input').value = '';
+  start();
+});
+
+start();
