@@ -6,6 +6,7 @@ lamina_add_library(lamina_reconstruct
     geometry.cpp
     mesh_check.cpp
     mesh_io.cpp
+    contour_file.cpp
   DEPS
     spdlog::spdlog
   PRIVATE_DEPS

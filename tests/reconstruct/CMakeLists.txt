@@ -3,5 +3,6 @@ lamina_add_test_binary(reconstruct
     geometry_test.cpp
     mesh_check_test.cpp
     mesh_io_test.cpp
+    contour_file_test.cpp
   DEPS lamina_reconstruct
 )
