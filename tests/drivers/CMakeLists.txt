@@ -1,5 +1,8 @@
 lamina_add_test_binary(drivers
   SOURCES
+    arm_parser_test.cpp
     envelope_test.cpp
-  DEPS lamina_drivers
+    grbl_parser_test.cpp
+    modbus_device_test.cpp
+  DEPS lamina_drivers lamina_sim  # modbus_device_test runs the emulator in-process
 )
