@@ -7,6 +7,7 @@ lamina_add_library(lamina_reconstruct
     mesh_check.cpp
     mesh_io.cpp
     contour_file.cpp
+    slice.cpp
   DEPS
     spdlog::spdlog
   PRIVATE_DEPS

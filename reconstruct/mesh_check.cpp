@@ -11,16 +11,17 @@
 
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Polygon_mesh_processing/distance.h>
-#include <CGAL/Polygon_mesh_processing/orient_polygon_soup.h>
-#include <CGAL/Polygon_mesh_processing/polygon_soup_to_polygon_mesh.h>
-#include <CGAL/Surface_mesh.h>
 #include <CGAL/box_intersection_d.h>
 #include <CGAL/intersections.h>
+
+#include "reconstruct/surface_mesh.hpp"
 
 namespace lamina::reconstruct {
 namespace {
 
-using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+using detail::Kernel;
+using detail::SurfaceMesh;
+using detail::to_surface_mesh;
 using CgalPoint = Kernel::Point_3;
 using Triangle = std::array<std::uint32_t, 3>;
 
@@ -114,26 +115,6 @@ std::size_t count_self_intersections(const TriangleMesh& mesh, const std::vector
     if (faces_intersect(mesh, mesh.triangles[a.info()], mesh.triangles[b.info()])) ++count;
   });
   return count;
-}
-
-using SurfaceMesh = CGAL::Surface_mesh<CgalPoint>;
-
-/// A halfedge mesh with the same triangles (non-manifold vertices and edges
-/// are split apart, which leaves the geometry and hence distances unchanged).
-SurfaceMesh to_surface_mesh(const TriangleMesh& mesh) {
-  std::vector<CgalPoint> points;
-  points.reserve(mesh.vertices.size());
-  for (const auto& v : mesh.vertices) points.push_back(to_cgal(v));
-  std::vector<std::vector<std::size_t>> faces;
-  faces.reserve(mesh.triangles.size());
-  for (const auto& t : mesh.triangles) {
-    if (has_repeated_index(t)) continue;
-    faces.push_back({t[0], t[1], t[2]});
-  }
-  CGAL::Polygon_mesh_processing::orient_polygon_soup(points, faces);
-  SurfaceMesh result;
-  CGAL::Polygon_mesh_processing::polygon_soup_to_polygon_mesh(points, faces, result);
-  return result;
 }
 
 }  // namespace

@@ -22,5 +22,6 @@ function(lamina_add_fuzzer name)
 endfunction()
 
 lamina_add_fuzzer(part_spec DEPS lamina_sim)
+lamina_add_fuzzer(contour_file DEPS lamina_reconstruct)
 lamina_add_fuzzer(grbl_parser DEPS lamina_drivers)
 lamina_add_fuzzer(arm_parser DEPS lamina_drivers)

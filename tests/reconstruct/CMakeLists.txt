@@ -4,5 +4,6 @@ lamina_add_test_binary(reconstruct
     mesh_check_test.cpp
     mesh_io_test.cpp
     contour_file_test.cpp
+    slice_test.cpp
   DEPS lamina_reconstruct
 )
