@@ -8,6 +8,17 @@ lamina_add_library(lamina_reconstruct
     mesh_io.cpp
     contour_file.cpp
     slice.cpp
+    segment_index.cpp
+    contour.cpp
+    forest.cpp
+    level.cpp
+    likeness.cpp
+    correspondence.cpp
+    transition.cpp
+    tile_tube.cpp
+    cap.cpp
+    branch.cpp
+    skin.cpp
   DEPS
     spdlog::spdlog
   PRIVATE_DEPS

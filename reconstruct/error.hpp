@@ -22,6 +22,7 @@ enum class ErrorCode {
   kDuplicateLevel,     ///< a level with this z is already in the skin
   kNotBetweenLevels,   ///< insert_level outside the skin's z range
   kTooFewLevels,       ///< finish / reconstruct need at least two levels
+  kGeometryFailure,    ///< an exact-geometry precondition failed inside CGAL (skin unchanged)
 };
 
 /// Short name of a code ("self-intersection").

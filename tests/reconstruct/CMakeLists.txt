@@ -5,5 +5,6 @@ lamina_add_test_binary(reconstruct
     mesh_io_test.cpp
     contour_file_test.cpp
     slice_test.cpp
+    shapes_test.cpp
   DEPS lamina_reconstruct
 )

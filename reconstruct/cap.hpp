@@ -1,0 +1,42 @@
+#pragma once
+// Caps and shelves: flat pieces of skin triangulated with CGAL's constrained
+// Delaunay triangulation (inside cap.cpp), which keeps every contour edge
+// and so respects holes and islands.
+//
+// The input is a set of closed loops over shared points, each labelled as a
+// boundary of region A, of region B, or both. Faces are classified by
+// crossing constraints from the outside (each A edge toggles "in A", each B
+// edge "in B"), so nesting to any depth is handled. End caps use A only;
+// the shelves of a slab use A = lower level, B = upper level.
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "reconstruct/geometry.hpp"
+
+namespace lamina::reconstruct {
+
+struct CapLoop {
+  std::vector<std::uint32_t> ids;  ///< indices into CapInput::points, implicitly closed
+  bool in_a = true;                ///< boundary of region A
+  bool in_b = false;               ///< boundary of region B
+};
+
+struct CapInput {
+  std::vector<Point2> points;  ///< distinct positions
+  std::vector<CapLoop> loops;
+};
+
+struct CapOutput {
+  /// Triangles by state (bit 0: in A, bit 1: in B), counter-clockwise seen
+  /// from +z, as indices into CapInput::points.
+  std::array<std::vector<std::array<std::uint32_t, 3>>, 4> triangles;
+  std::array<double, 4> area{};     ///< mm^2 per state
+  std::size_t added_vertices = 0;   ///< points the triangulation had to add (numeric trouble)
+};
+
+CapOutput triangulate_regions(const CapInput& input);
+
+}  // namespace lamina::reconstruct

@@ -1,0 +1,362 @@
+#include "reconstruct/skin.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <exception>
+#include <iterator>
+#include <map>
+#include <numeric>
+#include <string>
+#include <utility>
+
+#include <spdlog/spdlog.h>
+
+#include "reconstruct/branch.hpp"
+#include "reconstruct/cap.hpp"
+#include "reconstruct/correspondence.hpp"
+#include "reconstruct/tile_tube.hpp"
+
+namespace lamina::reconstruct {
+namespace {
+
+struct StoredLevel {
+  Level level;
+  std::vector<std::uint32_t> base;  ///< first vertex index of each contour
+  std::uint32_t vertex_count = 0;
+  LevelReport report;
+  long cap_euler = 0;               ///< Euler characteristic of its flat cap
+};
+
+struct StoredSlab {
+  SlabMesh mesh;
+  SlabReport report;
+  long euler_change = 0;
+};
+
+std::string number(double v) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.6g", v);
+  return buffer;
+}
+
+StoredLevel store_level(Level level) {
+  StoredLevel s;
+  s.level = std::move(level);
+  const Level& l = s.level;
+  for (const Contour& c : l.contours) {
+    s.base.push_back(s.vertex_count);
+    s.vertex_count += static_cast<std::uint32_t>(c.points.size());
+  }
+  LevelReport& r = s.report;
+  r.z = l.z;
+  r.source_line = l.source_line;
+  r.contours = l.contours.size();
+  r.points = s.vertex_count;
+  for (const ForestNode& node : l.forest.nodes) {
+    if (node.kind == WallKind::kOuter) ++r.outer_walls; else ++r.holes;
+    r.max_depth = std::max(r.max_depth, node.depth);
+  }
+  r.material_area_mm2 = material_area(l.forest);
+  r.repairs = l.repairs;
+  r.warnings = l.warnings;
+  // A flat cap is the level's material region: one disc per outer wall
+  // minus one per hole.
+  s.cap_euler = static_cast<long>(r.outer_walls) - static_cast<long>(r.holes);
+  return s;
+}
+
+std::vector<std::size_t> input_indices(const Level& level, const std::vector<std::size_t>& contours) {
+  std::vector<std::size_t> out;
+  for (std::size_t c : contours) out.push_back(level.contours[c].input_index);
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+StoredSlab build_slab(const StoredLevel& lower, const StoredLevel& upper, const SkinOptions& options) {
+  StoredSlab slab;
+  SlabReport& report = slab.report;
+  report.lower_z = lower.level.z;
+  report.upper_z = upper.level.z;
+  const double spacing = upper.level.z - lower.level.z;
+  const double z_mid = 0.5 * (lower.level.z + upper.level.z);
+  const Correspondence correspondence = correspond(lower.level, upper.level);
+  std::size_t critical_groups = 0;
+  TubeOptions tube;
+  tube.band = options.tube_band;
+  for (const Group& group : correspondence.groups) {
+    Transition t;
+    t.kind = group.kind;
+    t.lower_contours = input_indices(lower.level, group.lower_contours);
+    t.upper_contours = input_indices(upper.level, group.upper_contours);
+    t.ambiguous = group.kind == TransitionKind::kComplex;
+    t.iou = group.iou;
+    if (group.kind == TransitionKind::kTube) {
+      for (const auto& [l, u] : group.tubes)
+        tile_tube(lower.level.contours[l].points, lower.level.z, lower.base[l], upper.level.contours[u].points,
+                  upper.level.z, upper.base[u], slab.mesh, tube);
+    } else {
+      ++critical_groups;
+      const BranchResult branch = build_branch(lower.level, group.lower_contours, lower.base, upper.level,
+                                               group.upper_contours, upper.base, slab.mesh);
+      const double lower_area = branch.lower_only_area + branch.common_area;
+      const double upper_area = branch.upper_only_area + branch.common_area;
+      if (lower_area + upper_area - branch.common_area > 0)
+        t.iou = branch.common_area / (lower_area + upper_area - branch.common_area);
+      if (branch.added_vertices > 0) {
+        report.warnings.push_back({WarningKind::kNumeric, lower.level.z, SuggestedAction::kShiftLevel,
+                                   lower.level.z + 0.25 * spacing,
+                                   "slab " + number(lower.level.z) + ".." + number(upper.level.z) + ": the overlay of " +
+                                       "the two levels needed " + std::to_string(branch.added_vertices) +
+                                       " extra points (near-coincident walls); shift a level"});
+      }
+      // A shelf much wider than the spacing: the surface is nearly flat
+      // here (a plateau); a level on or next to a flat face is not Morse.
+      const double shelf = std::max(branch.lower_only_area, branch.upper_only_area);
+      const double side = branch.lower_only_area >= branch.upper_only_area ? lower_area : upper_area;
+      if (side > 0 && shelf > options.plateau_fraction * side && std::sqrt(shelf) > 10 * spacing) {
+        report.warnings.push_back({WarningKind::kPlateau, lower.level.z, SuggestedAction::kShiftLevel,
+                                   lower.level.z + 0.25 * spacing,
+                                   "slab " + number(lower.level.z) + ".." + number(upper.level.z) + ": a flat shelf of " +
+                                       number(shelf) + " mm^2 (a plateau: a face nearly parallel to the levels); " +
+                                       "shift the nearer level off the face"});
+      }
+    }
+    if (group.by_shape) {
+      report.warnings.push_back({WarningKind::kNonSimpleSlab, lower.level.z, SuggestedAction::kInsertLevel, z_mid,
+                                 "slab " + number(lower.level.z) + ".." + number(upper.level.z) +
+                                     ": contours do not overlap between the levels (a large sideways shift); paired by "
+                                     "shape likeness: insert a level to confirm"});
+    }
+    if (group.kind == TransitionKind::kBirth || group.kind == TransitionKind::kDeath) {
+      const auto& pieces = group.kind == TransitionKind::kBirth ? group.upper_contours : group.lower_contours;
+      slab.euler_change += 2 - static_cast<long>(pieces.size());  // a disc minus its holes
+    } else {
+      slab.euler_change += euler_change(group.kind);
+    }
+    report.ambiguous = report.ambiguous || t.ambiguous;
+    report.transitions.push_back(std::move(t));
+  }
+  if (critical_groups > 1 || report.ambiguous) {
+    report.warnings.push_back({WarningKind::kNonSimpleSlab, lower.level.z, SuggestedAction::kInsertLevel, z_mid,
+                               "slab " + number(lower.level.z) + ".." + number(upper.level.z) + ": " +
+                                   std::to_string(critical_groups) + " critical transitions" +
+                                   (report.ambiguous ? " including an n:m one" : "") +
+                                   " between two levels: insert a level at z=" + number(z_mid)});
+  }
+  report.triangles = slab.mesh.triangles.size();
+  return slab;
+}
+
+Error make_error(ErrorCode code, const RawLevel& level, std::string message) {
+  Error e;
+  e.code = code;
+  e.z = level.z;
+  e.level_line = level.source_line;
+  e.message = "level z=" + number(level.z) + (level.source_line ? " (line " + std::to_string(level.source_line) + ")" : "") +
+              ": " + std::move(message);
+  return e;
+}
+
+}  // namespace
+
+struct Skin::Impl {
+  SkinOptions options;
+  std::shared_ptr<spdlog::logger> logger;
+  std::map<double, StoredLevel> levels;
+  std::map<double, StoredSlab> slabs;  ///< by lower z
+  bool finished = false;
+
+  void log_slab(const StoredSlab& slab) const {
+    if (!logger) return;
+    std::string kinds;
+    for (const Transition& t : slab.report.transitions) kinds += std::string(kinds.empty() ? "" : ", ") + to_string(t.kind);
+    logger->debug("slab {}..{}: {} triangles, transitions: {}{}", slab.report.lower_z, slab.report.upper_z,
+                  slab.report.triangles, kinds, slab.report.ambiguous ? " (ambiguous)" : "");
+    for (const Warning& w : slab.report.warnings) logger->warn("{}", w.message);
+  }
+
+  Status add(const RawLevel& raw, bool must_be_between) {
+    Result<Level> prepared = prepare_level(raw, options.level);
+    if (!prepared) return {prepared.error()};
+    const double z = prepared.value().z;
+    if (levels.count(z)) {
+      const StoredLevel& other = levels.at(z);
+      return {make_error(ErrorCode::kDuplicateLevel, raw,
+                         "a level with this z is already in the skin" +
+                             (other.level.source_line ? " (line " + std::to_string(other.level.source_line) + ")" : std::string()) +
+                             "; levels must have distinct z")};
+    }
+    auto above = levels.upper_bound(z);
+    const bool has_above = above != levels.end();
+    const bool has_below = above != levels.begin();
+    if (must_be_between && !(has_above && has_below)) {
+      return {make_error(ErrorCode::kNotBetweenLevels, raw,
+                         "insert_level needs a z strictly between two levels of the skin; use add_level at an end")};
+    }
+    StoredLevel stored = store_level(std::move(prepared.value()));
+    // Build the new slabs before touching anything: a failure leaves the
+    // skin as it was.
+    std::optional<StoredSlab> lower_slab, upper_slab;
+    try {
+      if (has_below) lower_slab = build_slab(std::prev(above)->second, stored, options);
+      if (has_above) upper_slab = build_slab(stored, above->second, options);
+    } catch (const std::exception& exception) {
+      return {make_error(ErrorCode::kGeometryFailure, raw,
+                         std::string("the slab next to this level could not be built (") + exception.what() +
+                             "); shift the level slightly")};
+    }
+    if (has_below) {
+      const double below_z = std::prev(above)->first;
+      log_slab(*lower_slab);
+      slabs.insert_or_assign(below_z, std::move(*lower_slab));  // replaces below..above when inserting
+    }
+    if (has_above) {
+      log_slab(*upper_slab);
+      slabs.insert_or_assign(z, std::move(*upper_slab));
+    }
+    if (logger)
+      logger->debug("level z={}: {} contours, {} points", z, stored.report.contours, stored.report.points);
+    levels.emplace(z, std::move(stored));
+    return {};
+  }
+};
+
+Skin::Skin(SkinOptions options, std::shared_ptr<spdlog::logger> logger) : impl_(std::make_unique<Impl>()) {
+  impl_->options = std::move(options);
+  impl_->logger = std::move(logger);
+}
+Skin::~Skin() = default;
+Skin::Skin(Skin&&) noexcept = default;
+Skin& Skin::operator=(Skin&&) noexcept = default;
+
+Status Skin::add_level(const RawLevel& level) { return impl_->add(level, false); }
+Status Skin::insert_level(const RawLevel& level) { return impl_->add(level, true); }
+
+Status Skin::finish() {
+  if (impl_->levels.size() < 2) {
+    Error e;
+    e.code = ErrorCode::kTooFewLevels;
+    e.message = "a closed skin needs at least two levels (" + std::to_string(impl_->levels.size()) + " given)";
+    return {e};
+  }
+  impl_->finished = true;
+  return {};
+}
+
+bool Skin::finished() const noexcept { return impl_->finished; }
+std::size_t Skin::level_count() const noexcept { return impl_->levels.size(); }
+
+std::vector<double> Skin::level_z() const {
+  std::vector<double> z;
+  for (const auto& [key, level] : impl_->levels) z.push_back(key);
+  return z;
+}
+
+TriangleMesh Skin::mesh() const {
+  TriangleMesh mesh;
+  std::map<double, std::uint32_t> offset;
+  std::size_t total = 0;
+  for (const auto& [z, level] : impl_->levels) total += level.vertex_count;
+  for (const auto& [z, slab] : impl_->slabs) total += slab.mesh.vertices.size();
+  mesh.vertices.reserve(total);
+  for (const auto& [z, level] : impl_->levels) {
+    offset[z] = static_cast<std::uint32_t>(mesh.vertices.size());
+    for (const Contour& c : level.level.contours)
+      for (const Point2& p : c.points) mesh.vertices.push_back({p.x, p.y, z});
+  }
+  for (auto it = impl_->slabs.begin(); it != impl_->slabs.end(); ++it) {
+    const StoredSlab& slab = it->second;
+    const std::uint32_t lower = offset.at(slab.report.lower_z), upper = offset.at(slab.report.upper_z);
+    const std::uint32_t own = static_cast<std::uint32_t>(mesh.vertices.size());
+    mesh.vertices.insert(mesh.vertices.end(), slab.mesh.vertices.begin(), slab.mesh.vertices.end());
+    for (const auto& t : slab.mesh.triangles) {
+      std::array<std::uint32_t, 3> resolved{};
+      for (int k = 0; k < 3; ++k) {
+        const VertexRef r = t[static_cast<std::size_t>(k)];
+        const std::uint32_t base = tag_of(r) == k_lower_vertex ? lower : tag_of(r) == k_upper_vertex ? upper : own;
+        resolved[static_cast<std::size_t>(k)] = base + index_of(r);
+      }
+      mesh.triangles.push_back(resolved);
+    }
+  }
+  if (impl_->finished && impl_->levels.size() >= 2) {
+    // Flat caps on the two end levels, facing down at the bottom and up at the top.
+    auto cap = [&](const StoredLevel& level, bool facing_up) {
+      CapInput input;
+      for (const Contour& c : level.level.contours) input.points.insert(input.points.end(), c.points.begin(), c.points.end());
+      for (std::size_t c = 0; c < level.level.contours.size(); ++c) {
+        CapLoop loop;
+        loop.ids.resize(level.level.contours[c].points.size());
+        std::iota(loop.ids.begin(), loop.ids.end(), level.base[c]);
+        input.loops.push_back(std::move(loop));
+      }
+      const CapOutput out = triangulate_regions(input);
+      const std::uint32_t base = offset.at(level.level.z);
+      for (const auto& t : out.triangles[1]) {
+        if (facing_up) mesh.triangles.push_back({base + t[0], base + t[1], base + t[2]});
+        else mesh.triangles.push_back({base + t[0], base + t[2], base + t[1]});
+      }
+    };
+    cap(impl_->levels.begin()->second, false);
+    cap(impl_->levels.rbegin()->second, true);
+  }
+  return mesh;
+}
+
+SkinReport Skin::report() const {
+  SkinReport report;
+  report.finished = impl_->finished;
+  for (const auto& [z, level] : impl_->levels) report.levels.push_back(level.report);
+  long euler = 0;
+  for (const auto& [z, slab] : impl_->slabs) {
+    report.slabs.push_back(slab.report);
+    euler += slab.euler_change;
+    if (slab.report.ambiguous) ++report.ambiguous_slabs;
+  }
+  if (!impl_->levels.empty()) euler += impl_->levels.begin()->second.cap_euler + impl_->levels.rbegin()->second.cap_euler;
+  report.implied_euler_characteristic = euler;
+  return report;
+}
+
+const SlabReport* Skin::slab_report(double lower_z) const {
+  auto it = impl_->slabs.find(lower_z);
+  return it == impl_->slabs.end() ? nullptr : &it->second.report;
+}
+
+const LevelReport* Skin::level_report(double z) const {
+  auto it = impl_->levels.find(z);
+  return it == impl_->levels.end() ? nullptr : &it->second.report;
+}
+
+Result<Reconstruction> reconstruct(const ContourSet& contours, const SkinOptions& options,
+                                   std::shared_ptr<spdlog::logger> logger) {
+  std::vector<const RawLevel*> order;
+  for (const RawLevel& level : contours.levels) {
+    if (!std::isfinite(level.z)) return make_error(ErrorCode::kNonFinite, level, "the level's z is not a finite number");
+    order.push_back(&level);
+  }
+  std::stable_sort(order.begin(), order.end(), [](const RawLevel* a, const RawLevel* b) { return a->z < b->z; });
+  for (std::size_t i = 1; i < order.size(); ++i)
+    if (order[i]->z == order[i - 1]->z)
+      return make_error(ErrorCode::kDuplicateLevel, *order[i],
+                        "same z as the level" +
+                            (order[i - 1]->source_line ? " at line " + std::to_string(order[i - 1]->source_line) : std::string()) +
+                            "; levels must have distinct z");
+  if (order.size() < 2) {
+    Error e;
+    e.code = ErrorCode::kTooFewLevels;
+    e.message = "a closed skin needs at least two levels (" + std::to_string(order.size()) + " given)";
+    return e;
+  }
+  Skin skin(options, std::move(logger));
+  for (const RawLevel* level : order)
+    if (Status s = skin.add_level(*level); !s) return *s.error;
+  if (Status s = skin.finish(); !s) return *s.error;
+  Reconstruction out;
+  out.mesh = skin.mesh();
+  out.report = skin.report();
+  return out;
+}
+
+}  // namespace lamina::reconstruct

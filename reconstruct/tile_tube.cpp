@@ -1,0 +1,115 @@
+#include "reconstruct/tile_tube.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "reconstruct/polygon_util.hpp"
+
+namespace lamina::reconstruct {
+namespace {
+
+double triangle_area(const Point2& p, double zp, const Point2& q, double zq, const Point2& r, double zr) {
+  const double ux = q.x - p.x, uy = q.y - p.y, uz = zq - zp;
+  const double vx = r.x - p.x, vy = r.y - p.y, vz = zr - zp;
+  const double cx = uy * vz - uz * vy, cy = uz * vx - ux * vz, cz = ux * vy - uy * vx;
+  return 0.5 * std::sqrt(cx * cx + cy * cy + cz * cz);
+}
+
+// Normalised arc length at each vertex, starting at `start`; size n + 1, last = 1.
+std::vector<double> arc_parameters(const std::vector<Point2>& p, std::size_t start) {
+  const std::size_t n = p.size();
+  std::vector<double> t(n + 1, 0.0);
+  for (std::size_t k = 0; k < n; ++k) {
+    const Point2& a = p[(start + k) % n];
+    const Point2& b = p[(start + k + 1) % n];
+    t[k + 1] = t[k] + std::hypot(b.x - a.x, b.y - a.y);
+  }
+  const double total = t[n] > 0 ? t[n] : 1.0;
+  for (double& v : t) v /= total;
+  return t;
+}
+
+}  // namespace
+
+double tile_tube(const std::vector<Point2>& lower, double z_lower, std::uint32_t lower_base,
+                 const std::vector<Point2>& upper, double z_upper, std::uint32_t upper_base, SlabMesh& out,
+                 const TubeOptions& options) {
+  const std::size_t m = lower.size(), n = upper.size();
+  // Start: the upper point closest to lower[0] with the centroids aligned.
+  const Point2 cl = centroid(lower), cu = centroid(upper);
+  const Point2 target{lower[0].x - cl.x + cu.x, lower[0].y - cl.y + cu.y};
+  std::size_t start = 0;
+  double best = std::numeric_limits<double>::infinity();
+  for (std::size_t j = 0; j < n; ++j) {
+    const double d = std::hypot(upper[j].x - target.x, upper[j].y - target.y);
+    if (d < best) best = d, start = j;
+  }
+  const std::vector<double> ta = arc_parameters(lower, 0), tb = arc_parameters(upper, start);
+  auto b_at = [&](std::size_t j) -> const Point2& { return upper[(start + j) % n]; };
+  auto b_ref = [&](std::size_t j) { return k_upper_vertex | (upper_base + static_cast<std::uint32_t>((start + j) % n)); };
+  auto a_ref = [&](std::size_t i) { return k_lower_vertex | (lower_base + static_cast<std::uint32_t>(i % m)); };
+
+  // Band of columns per row around the arc-length correspondence.
+  const std::size_t w = std::max<std::size_t>(options.band, std::max(m, n) / 50 + 2);
+  std::vector<std::size_t> lo(m + 1), hi(m + 1);
+  std::size_t j_star = 0;
+  for (std::size_t i = 0; i <= m; ++i) {
+    while (j_star < n && std::abs(tb[j_star + 1] - ta[i]) <= std::abs(tb[j_star] - ta[i])) ++j_star;
+    lo[i] = j_star > w ? j_star - w : 0;
+    hi[i] = std::min(n, j_star + w);
+  }
+  lo[0] = 0;
+  hi[m] = n;
+  for (std::size_t i = 1; i <= m; ++i) {
+    hi[i] = std::max(hi[i], hi[i - 1]);
+    lo[i] = std::min(lo[i], hi[i - 1]);
+  }
+  for (std::size_t i = m; i-- > 0;) lo[i] = std::min(lo[i], lo[i + 1]);
+
+  // cost[i][j - lo[i]]: least area of a tiling from (0,0) to (i,j).
+  // from_lower: the last step advanced along the lower contour.
+  std::vector<std::size_t> offset(m + 2, 0);
+  for (std::size_t i = 0; i <= m; ++i) offset[i + 1] = offset[i] + (hi[i] - lo[i] + 1);
+  const double inf = std::numeric_limits<double>::infinity();
+  std::vector<double> cost(offset[m + 1], inf);
+  std::vector<unsigned char> from_lower(offset[m + 1], 0);
+  auto at = [&](std::size_t i, std::size_t j) { return offset[i] + (j - lo[i]); };
+  cost[at(0, 0)] = 0;
+  for (std::size_t i = 0; i <= m; ++i) {
+    for (std::size_t j = lo[i]; j <= hi[i]; ++j) {
+      double& c = cost[at(i, j)];
+      if (i > 0 && j >= lo[i - 1] && j <= hi[i - 1]) {
+        const double prev = cost[at(i - 1, j)];
+        if (prev < inf) {
+          const double v = prev + triangle_area(lower[(i - 1) % m], z_lower, lower[i % m], z_lower, b_at(j), z_upper);
+          if (v < c) c = v, from_lower[at(i, j)] = 1;
+        }
+      }
+      if (j > lo[i]) {
+        const double prev = cost[at(i, j - 1)];
+        if (prev < inf) {
+          const double v = prev + triangle_area(lower[i % m], z_lower, b_at(j), z_upper, b_at(j - 1), z_upper);
+          if (v < c) c = v, from_lower[at(i, j)] = 0;
+        }
+      }
+    }
+  }
+  // Walk back from (m, n).
+  std::vector<std::array<VertexRef, 3>> band;
+  band.reserve(m + n);
+  std::size_t i = m, j = n;
+  while (i > 0 || j > 0) {
+    if (from_lower[at(i, j)] && i > 0) {
+      band.push_back({a_ref(i - 1), a_ref(i), b_ref(j)});
+      --i;
+    } else {
+      band.push_back({a_ref(i), b_ref(j), b_ref(j - 1)});
+      --j;
+    }
+  }
+  out.triangles.insert(out.triangles.end(), band.rbegin(), band.rend());
+  return cost[at(m, n)];
+}
+
+}  // namespace lamina::reconstruct
