@@ -3,8 +3,12 @@
 lamina_add_library(lamina_sim
   SOURCES
     fault_spec.cpp
+    machine.cpp
     modbus_emulator.cpp
+    part.cpp
     part_spec.cpp
+    primitives.cpp
+    probe_physics.cpp
     pty.cpp
   DEPS
     lamina_drivers

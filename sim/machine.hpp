@@ -36,6 +36,11 @@ struct MachineOptions {
   Vec3 home_position{0, 0, 200};      ///< where $H / home ends, mm
   double missed_touch_probability = 0;  ///< fault: a touch is not reported (the move runs on)
   double false_touch_probability = 0;   ///< fault: a probe move triggers in free air
+  bool require_homing = true;         ///< move/probe before home() fail with not_homed
+  double shaft_length_mm = 60;        ///< length of the vertical shaft above the ball (check_shaft)
+  /// Contact tolerance: a probe that starts closer than this to touching
+  /// (ball-surface gap, or along its path) starts in contact, mm.
+  double contact_tolerance_mm = 1e-6;
 };
 
 /// One commanded motion as the machine will perform it.
@@ -44,6 +49,12 @@ struct Motion {
   double duration_s = 0;   ///< machine time, trapezoidal profile at feed and acceleration
   bool touched = false;    ///< probe moves only
   Vec3 touch_position;     ///< reported ball centre at trigger (with pre-travel and noise)
+  Vec3 contact_position;   ///< true ball centre at first contact (no pre-travel, no noise)
+  bool false_touch = false;   ///< fault injected: the trigger fired in free air
+  bool missed_touch = false;  ///< fault injected: a real contact was not reported; the move ran on
+  Vec3 planned_end;        ///< the commanded target: the profile is planned to reach it
+  double cruise_mm_per_s = 0;         ///< feed of the profile (after clamping)
+  double acceleration_mm_per_s2 = 0;  ///< of the profile; 0: instantaneous
   /// Position at machine time t in [0, duration_s] along the profile.
   Vec3 at(double t_s) const;
 };
@@ -75,6 +86,12 @@ public:
   void interrupt(const Motion& motion, double t_s);
   /// Place the stylus directly (an arm's hand), no physics check.
   void set_position(Vec3 p) noexcept;
+
+  /// The part on the table (may be null: an empty table).
+  const std::shared_ptr<const Part>& part() const noexcept;
+  /// Machine time of a straight move of `length_mm` at `feed_mm_per_min` from
+  /// rest to rest (trapezoidal profile with the machine's acceleration).
+  double move_time_s(double length_mm, double feed_mm_per_min) const noexcept;
 
 private:
   struct Impl;

@@ -1,7 +1,9 @@
 lamina_add_test_binary(sim
   SOURCES
     fault_spec_test.cpp
+    machine_test.cpp
     part_spec_test.cpp
+    probe_physics_test.cpp
     pty_test.cpp
   DEPS lamina_sim
 )
