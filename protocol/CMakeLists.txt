@@ -1,8 +1,19 @@
 # lamina_protocol: HTTP/WebSocket server and client, JSON messages, auth, and
-# the ScanService interface the daemon implements.
+# the ScanService interface the daemon implements. Beast is included only by
+# server.cpp, http_session.cpp, websocket_session.cpp and client.cpp.
 lamina_add_library(lamina_protocol
   SOURCES
     role.cpp
+    scan_service.cpp
+    event_hub.cpp
+    sha256.cpp
+    tokens.cpp
+    plan_validation.cpp
+    router.cpp
+    server.cpp
+    http_session.cpp
+    websocket_session.cpp
+    client.cpp
   DEPS
     lamina::boost
     nlohmann_json::nlohmann_json

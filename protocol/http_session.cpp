@@ -1,0 +1,240 @@
+// One HTTP connection: read a request under the header/body deadlines and
+// size limits, authorize, route, write, repeat while keep-alive; hand an
+// upgrade to /api/v1/events over to the WebSocket session.
+
+#include <charconv>
+
+#include "protocol/router.hpp"
+#include "protocol/server_internal.hpp"
+
+namespace lamina::protocol::detail {
+
+namespace {
+
+using tcp = net::ip::tcp;
+
+class HttpSession : public Session, public std::enable_shared_from_this<HttpSession> {
+ public:
+  HttpSession(tcp::socket socket, std::shared_ptr<ServerContext> context, bool busy)
+      : stream_(std::move(socket)), context_(std::move(context)), busy_(busy) {}
+
+  ~HttpSession() override {
+    if (busy_)
+      --context_->busy_sessions;
+    else
+      context_->sessions.remove(this);
+  }
+
+  void run() {
+    net::dispatch(stream_.get_executor(), beast::bind_front_handler(&HttpSession::read_header, shared_from_this()));
+  }
+
+  void close() override {
+    net::post(stream_.get_executor(), [self = shared_from_this()] { self->stream_.close(); });
+  }
+
+ private:
+  void read_header() {
+    parser_.emplace();
+    parser_->header_limit(context_->options.max_header_bytes);
+    parser_->body_limit(context_->options.max_body_bytes);
+    // One deadline for the whole header: a client trickling a byte a minute
+    // is closed when it expires, however many bytes it sent.
+    stream_.expires_after(first_request_ ? context_->options.header_timeout : context_->options.idle_timeout);
+    http::async_read_header(stream_, buffer_, *parser_,
+                            beast::bind_front_handler(&HttpSession::on_header, shared_from_this()));
+  }
+
+  void on_header(beast::error_code ec, std::size_t) {
+    if (ec == http::error::end_of_stream || ec == net::error::operation_aborted) return shutdown();
+    if (ec == beast::error::timeout) {
+      context_->logger->debug("closing a connection: no complete request header in time");
+      return shutdown();
+    }
+    if (ec == http::error::body_limit)  // a Content-Length over the limit fails at the header
+      return refuse(error_response(413, "body_too_large",
+                                   "the body is over the limit of " + std::to_string(context_->options.max_body_bytes) +
+                                       " bytes",
+                                   "body"));
+    if (ec == http::error::header_limit)
+      return refuse(error_response(431, "header_too_large", "the request header is over the limit"));
+    if (ec) {
+      if (buffer_.size() == 0 && ec == net::error::eof) return shutdown();
+      return refuse(error_response(400, "bad_request", "malformed HTTP request: " + ec.message()));
+    }
+    if (busy_) {
+      auto busy = error_response(503, "unavailable", "too many connections, retry shortly");
+      busy.headers.emplace_back("Retry-After", "1");
+      return refuse(std::move(busy));
+    }
+    auto& request = parser_->get();
+    const std::string target(request.target());
+    const std::string_view path = path_of(target);
+
+    if (websocket::is_upgrade(request)) return upgrade(target);
+
+    // Unknown tokens are refused before a body is read at all.
+    const AuthDecision decision = authorize(header(http::field::authorization),
+                                            *context_->tokens, Role::viewer);
+    if (decision.refusal && decision.refusal->status == 401 && path.starts_with("/api/"))
+      return refuse(*decision.refusal);
+
+    if (const auto length = parser_->content_length(); length && *length > context_->options.max_body_bytes)
+      return refuse(error_response(413, "body_too_large",
+                                   "the body is over the limit of " + std::to_string(context_->options.max_body_bytes) +
+                                       " bytes",
+                                   "body"));
+    if (parser_->is_done()) return serve();
+
+    stream_.expires_after(context_->options.body_timeout);
+    if (beast::iequals(header(http::field::expect), "100-continue")) {
+      auto interim = std::make_shared<http::response<http::empty_body>>(http::status::continue_, request.version());
+      http::async_write(stream_, *interim, [self = shared_from_this(), interim](beast::error_code write_ec, std::size_t) {
+        if (write_ec) return self->shutdown();
+        self->read_body();
+      });
+      return;
+    }
+    read_body();
+  }
+
+  void read_body() {
+    http::async_read(stream_, buffer_, *parser_, beast::bind_front_handler(&HttpSession::on_body, shared_from_this()));
+  }
+
+  void on_body(beast::error_code ec, std::size_t) {
+    if (ec == http::error::body_limit)
+      return refuse(error_response(413, "body_too_large", "the body is over the limit", "body"));
+    if (ec == beast::error::timeout) {
+      context_->logger->debug("closing a connection: the request body did not arrive in time");
+      return shutdown();
+    }
+    if (ec) return refuse(error_response(400, "bad_request", "malformed HTTP body: " + ec.message()));
+    serve();
+  }
+
+  void serve() {
+    auto& request = parser_->get();
+    Request plain;
+    plain.method = std::string(request.method_string());
+    plain.target = std::string(request.target());
+    plain.authorization = header(http::field::authorization);
+    plain.if_none_match = header(http::field::if_none_match);
+    plain.body = std::move(request.body());
+    Response response = route(plain, *context_->service, *context_->tokens);
+    // Path only: the query may carry nothing secret today, but keep logs lean.
+    context_->logger->debug("{} {} -> {}", plain.method, path_of(plain.target), response.status);
+    write(std::move(response), request.keep_alive());
+  }
+
+  void upgrade(const std::string& target) {
+    const std::string_view path = path_of(target);
+    if (!is_events_path(path))
+      return refuse(error_response(404, "not_found", "only /api/v1/events is a WebSocket"));
+    AuthDecision decision = authorize(header(http::field::authorization), *context_->tokens, Role::viewer);
+    if (decision.refusal) return refuse(std::move(*decision.refusal));
+    std::optional<std::uint64_t> since;
+    if (const auto text = query_value(target, "since")) {
+      std::uint64_t value = 0;
+      const auto [end, error] = std::from_chars(text->data(), text->data() + text->size(), value);
+      if (text->empty() || error != std::errc{} || end != text->data() + text->size())
+        return refuse(error_response(400, "bad_request", "since must be a non-negative integer", "since"));
+      since = value;
+    }
+    stream_.expires_never();
+    start_websocket_session(std::move(stream_), parser_->release(), since, context_);
+  }
+
+  std::string header(http::field field) const {
+    const auto& request = parser_->get();
+    const auto it = request.find(field);
+    return it == request.end() ? std::string{} : std::string(it->value());
+  }
+
+  /// Answers and closes: after a refused or broken request the rest of the
+  /// stream cannot be trusted to start at a message boundary.
+  void refuse(Response response) {
+    refused_ = true;
+    write(std::move(response), false);
+  }
+
+  void write(Response response, bool keep_alive) {
+    body_ = std::move(response.body);
+    response_.emplace();
+    response_->result(static_cast<unsigned>(response.status));
+    response_->version(11);
+    response_->set(http::field::server, "laminad");
+    if (!response.content_type.empty()) response_->set(http::field::content_type, response.content_type);
+    for (const auto& [name, value] : response.headers) response_->set(name, value);
+    response_->body() = http::span_body<const char>::value_type(body_->data(), body_->size());
+    response_->keep_alive(keep_alive);
+    if (response.status != 304) response_->prepare_payload();
+    keep_alive_ = keep_alive;
+    stream_.expires_after(context_->options.write_timeout);
+    http::async_write(stream_, *response_, beast::bind_front_handler(&HttpSession::on_write, shared_from_this()));
+  }
+
+  void on_write(beast::error_code ec, std::size_t) {
+    response_.reset();
+    body_.reset();
+    if (ec) return shutdown();
+    if (refused_) return linger();
+    if (!keep_alive_) return shutdown();
+    first_request_ = false;
+    read_header();
+  }
+
+  /// After a refusal the client may still be sending (an oversized body):
+  /// stop sending, then read and discard for a moment so that closing does
+  /// not reset the connection before the client has read our answer.
+  void linger() {
+    beast::error_code ignored;
+    stream_.socket().shutdown(tcp::socket::shutdown_send, ignored);
+    stream_.expires_after(std::chrono::milliseconds(500));
+    discard_.resize(16 * 1024);
+    stream_.async_read_some(net::buffer(discard_), [self = shared_from_this()](beast::error_code ec, std::size_t n) {
+      self->lingered_bytes_ += n;
+      if (ec || self->lingered_bytes_ > 4 * self->context_->options.max_body_bytes) return self->stream_.close();
+      self->linger_more();
+    });
+  }
+  void linger_more() {
+    stream_.async_read_some(net::buffer(discard_), [self = shared_from_this()](beast::error_code ec, std::size_t n) {
+      self->lingered_bytes_ += n;
+      if (ec || self->lingered_bytes_ > 4 * self->context_->options.max_body_bytes) return self->stream_.close();
+      self->linger_more();
+    });
+  }
+
+  void shutdown() {
+    beast::error_code ignored;
+    stream_.socket().shutdown(tcp::socket::shutdown_send, ignored);
+    stream_.close();
+  }
+
+  beast::tcp_stream stream_;
+  beast::flat_buffer buffer_;
+  std::shared_ptr<ServerContext> context_;
+  std::optional<http::request_parser<http::string_body>> parser_;
+  std::optional<http::response<http::span_body<const char>>> response_;
+  std::shared_ptr<const std::string> body_;  ///< keeps the span's bytes alive during the write
+  std::vector<char> discard_;
+  std::size_t lingered_bytes_ = 0;
+  bool refused_ = false;
+  bool keep_alive_ = false;
+  bool first_request_ = true;
+  const bool busy_;  ///< over the connection cap: answer 503 to the first request and close
+};
+
+}  // namespace
+
+void start_http_session(net::ip::tcp::socket socket, std::shared_ptr<ServerContext> context, bool busy) {
+  auto session = std::make_shared<HttpSession>(std::move(socket), context, busy);
+  if (busy)
+    ++context->busy_sessions;
+  else
+    context->sessions.add(session);
+  session->run();
+}
+
+}  // namespace lamina::protocol::detail

@@ -1,0 +1,90 @@
+#pragma once
+// An in-memory ScanService with knobs, for the protocol tests, the scenario's
+// fake server and the benchmarks. It simulates a scan on a thread (levels
+// probed one after the other, events published into the hub), honours pause,
+// resume and abort, and lets a test force state or the next failure.
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <thread>
+
+#include "protocol/event_hub.hpp"
+#include "protocol/scan_service.hpp"
+
+namespace lamina::protocol::testing {
+
+/// A grid-shaped triangle mesh with `triangles` triangles (rounded up to an
+/// even count), encoded in `format` (binary little-endian PLY and STL).
+std::string make_grid_mesh(MeshFormat format, std::size_t triangles);
+
+struct FakeScanOptions {
+  int levels = 5;                                ///< levels of a simulated scan
+  std::chrono::milliseconds level_time{20};      ///< time to "probe" one level
+  std::size_t triangles_per_level = 200;         ///< the skin grows by this much per level
+  bool run_scans = true;                         ///< false: start_scan only changes state
+};
+
+class FakeScanService : public ScanService {
+ public:
+  FakeScanService(std::shared_ptr<EventHub> hub, FakeScanOptions options = {});
+  ~FakeScanService() override;
+
+  // --- knobs ---
+  void set_state(ScanState state, std::string fault_reason = {});
+  /// Replaces the mesh (all formats are encoded from the same grid) and bumps the revision.
+  void set_mesh_triangles(std::size_t triangles);
+  void set_levels(nlohmann::json levels);
+  void set_report(nlohmann::json report);
+  /// The next call of any method fails with this error (once).
+  void fail_next(ServiceErrorKind kind, std::string message);
+  void add_warning(std::string warning);
+  /// Blocks until the simulated scan thread has finished.
+  void wait_for_scan();
+
+  std::optional<nlohmann::json> last_plan() const;
+  int calls(const std::string& method) const;
+  std::size_t mesh_encodings() const { return mesh_encodings_.load(); }
+
+  // --- ScanService ---
+  StatusSnapshot status() const override;
+  std::uint64_t mesh_revision() const override;
+  Result<EncodedMesh> mesh(MeshFormat format) const override;
+  Result<nlohmann::json> levels() const override;
+  Result<nlohmann::json> level(std::size_t index) const override;
+  Result<nlohmann::json> report() const override;
+  Result<std::string> start_scan(const std::optional<nlohmann::json>& plan) override;
+  Result<void> pause() override;
+  Result<void> resume() override;
+  Result<void> abort() override;
+  Result<void> home() override;
+  Result<void> stop_machine() override;
+
+ private:
+  std::optional<ServiceError> take_failure_locked(const std::string& method) const;
+  void publish_state_locked();
+  void run_scan(std::uint64_t generation);
+
+  const std::shared_ptr<EventHub> hub_;
+  const FakeScanOptions options_;
+  mutable std::mutex mutex_;
+  std::condition_variable changed_;
+  StatusSnapshot status_;
+  std::size_t mesh_triangles_ = 0;
+  mutable std::map<MeshFormat, EncodedMesh> mesh_cache_;  ///< one encoding per revision and format
+  nlohmann::json levels_ = nlohmann::json::array();
+  std::optional<nlohmann::json> report_;
+  mutable std::optional<ServiceError> next_failure_;
+  std::optional<nlohmann::json> last_plan_;
+  mutable std::map<std::string, int> calls_;
+  mutable std::atomic<std::size_t> mesh_encodings_{0};
+  int scans_started_ = 0;
+  bool stopping_ = false;
+  std::thread scan_thread_;
+};
+
+}  // namespace lamina::protocol::testing
