@@ -27,5 +27,5 @@ lamina_add_library(lamina_reconstruct
 
 lamina_add_executable(lamina-reconstruct
   SOURCES main.cpp
-  DEPS lamina_reconstruct
+  DEPS lamina_reconstruct nlohmann_json::nlohmann_json
 )

@@ -1,14 +1,31 @@
 // lamina-reconstruct IN.contours OUT.(ply|off|obj|stl) [--report R.json]
 // Offline reconstruction of a contour file (DESIGN.md sections 4.1, 4.2).
+//
+// Exit status: 0 done; 2 bad command line; 3 bad input (the contour file or
+// its geometry); 4 an output file could not be written. On failure, one line
+// on stderr says what and where ("IN:LINE: ...").
 
+#include <chrono>
 #include <cstdio>
+#include <exception>
+#include <filesystem>
+#include <fstream>
 #include <string>
 #include <string_view>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "lamina/version.hpp"
+#include "reconstruct/contour_file.hpp"
+#include "reconstruct/mesh_check.hpp"
+#include "reconstruct/mesh_io.hpp"
+#include "reconstruct/skin.hpp"
 
 namespace {
+
+namespace rc = lamina::reconstruct;
+using Clock = std::chrono::steady_clock;
 
 constexpr const char* k_usage =
     "usage: lamina-reconstruct IN.contours OUT.(ply|off|obj|stl) [--report R.json]\n"
@@ -20,9 +37,171 @@ constexpr const char* k_usage =
     "  --help           show this text\n"
     "  --version        show the version\n";
 
+constexpr int k_exit_usage = 2, k_exit_bad_input = 3, k_exit_output = 4;
+
 struct Options {
   std::string input, output, report;
 };
+
+double milliseconds_since(Clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+int fail(int status, const std::string& message) {
+  std::fprintf(stderr, "lamina-reconstruct: %s\n", message.c_str());
+  return status;
+}
+
+nlohmann::json to_json(const rc::Warning& warning) {
+  nlohmann::json out = {{"kind", rc::to_string(warning.kind)}, {"z", warning.z}, {"message", warning.message}};
+  if (warning.action != rc::SuggestedAction::kNone) {
+    out["action"] = rc::to_string(warning.action);
+    out["suggested_z"] = warning.suggested_z;
+  }
+  return out;
+}
+
+nlohmann::json to_json(const std::vector<rc::Warning>& warnings) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& w : warnings) out.push_back(to_json(w));
+  return out;
+}
+
+struct Timings {
+  double read_ms = 0, reconstruct_ms = 0, check_ms = 0, write_ms = 0, total_ms = 0;
+};
+
+nlohmann::json make_report(const Options& options, const rc::Reconstruction& result, const rc::MeshCheck& check,
+                           const Timings& timings) {
+  const rc::SkinReport& skin = result.report;
+  nlohmann::json levels = nlohmann::json::array();
+  std::size_t points = 0;
+  for (const auto& level : skin.levels) {
+    points += level.points;
+    levels.push_back({{"z", level.z},
+                      {"source_line", level.source_line},
+                      {"contours", level.contours},
+                      {"points", level.points},
+                      {"outer_walls", level.outer_walls},
+                      {"holes", level.holes},
+                      {"max_depth", level.max_depth},
+                      {"material_area_mm2", level.material_area_mm2},
+                      {"repairs",
+                       {{"duplicates", level.repairs.duplicates},
+                        {"collinear", level.repairs.collinear},
+                        {"spikes", level.repairs.spikes}}},
+                      {"warnings", to_json(level.warnings)}});
+  }
+  nlohmann::json slabs = nlohmann::json::array();
+  nlohmann::json ambiguous = nlohmann::json::array();
+  for (std::size_t i = 0; i < skin.slabs.size(); ++i) {
+    const rc::SlabReport& slab = skin.slabs[i];
+    nlohmann::json transitions = nlohmann::json::array();
+    for (const auto& t : slab.transitions)
+      transitions.push_back({{"kind", rc::to_string(t.kind)},
+                             {"lower_contours", t.lower_contours},
+                             {"upper_contours", t.upper_contours},
+                             {"ambiguous", t.ambiguous},
+                             {"iou", t.iou}});
+    slabs.push_back({{"index", i},
+                     {"lower_z", slab.lower_z},
+                     {"upper_z", slab.upper_z},
+                     {"transitions", transitions},
+                     {"ambiguous", slab.ambiguous},
+                     {"triangles", slab.triangles},
+                     {"warnings", to_json(slab.warnings)}});
+    if (slab.ambiguous) ambiguous.push_back({{"index", i}, {"lower_z", slab.lower_z}, {"upper_z", slab.upper_z}});
+  }
+  return {
+      {"tool", std::string("lamina-reconstruct ") + lamina::k_version},
+      {"input", options.input},
+      {"output", options.output},
+      {"levels", levels},
+      {"slabs", slabs},
+      {"ambiguous_slabs", ambiguous},
+      {"points", points},
+      {"mesh", {{"vertices", check.vertices}, {"triangles", check.triangles}, {"edges", check.edges}}},
+      {"topology",
+       {{"components", check.components},
+        {"genus", check.genus},
+        {"euler_characteristic", check.euler_characteristic},
+        {"implied_euler_characteristic", skin.implied_euler_characteristic},
+        {"closed", check.closed},
+        {"manifold", check.manifold},
+        {"oriented", check.oriented},
+        {"outward", check.outward},
+        {"boundary_edges", check.boundary_edges},
+        {"non_manifold_edges", check.non_manifold_edges},
+        {"non_manifold_vertices", check.non_manifold_vertices},
+        {"degenerate_triangles", check.degenerate_triangles},
+        {"self_intersections", check.self_intersections}}},
+      {"area_mm2", check.area},
+      {"volume_mm3", check.volume},
+      {"timings_ms",
+       {{"read", timings.read_ms},
+        {"reconstruct", timings.reconstruct_ms},
+        {"check", timings.check_ms},
+        {"write", timings.write_ms},
+        {"total", timings.total_ms}}},
+  };
+}
+
+/// "IN:LINE: message" for a reconstruction error, with the most precise line known.
+std::string describe(const std::string& input, const rc::Error& error) {
+  const std::size_t line = error.contour_line != 0 ? error.contour_line : error.level_line;
+  std::string message = error.message.empty() ? rc::to_string(error.code) : error.message;
+  for (char& c : message)
+    if (c == '\n' || c == '\r') c = ' ';  // one line, whatever the message holds
+  return input + (line != 0 ? ":" + std::to_string(line) : std::string()) + ": " + message;
+}
+
+int run(const Options& options) {
+  const auto start = Clock::now();
+  Timings timings;
+  if (!rc::mesh_format_from_path(options.output))
+    return fail(k_exit_usage, options.output + ": unknown mesh format '" +
+                                  std::filesystem::path(options.output).extension().string() +
+                                  "' (use .ply, .off, .obj or .stl)");
+
+  rc::ContourSet contours;
+  try {
+    contours = rc::read_contour_file(options.input);
+  } catch (const rc::ContourFileError& e) {
+    return fail(k_exit_bad_input, e.what());
+  }
+  timings.read_ms = milliseconds_since(start);
+
+  auto t = Clock::now();
+  auto result = rc::reconstruct(contours);
+  if (!result) return fail(k_exit_bad_input, describe(options.input, result.error()));
+  timings.reconstruct_ms = milliseconds_since(t);
+
+  t = Clock::now();
+  try {
+    rc::write_mesh_file(result.value().mesh, options.output);
+  } catch (const rc::MeshIoError& e) {
+    return fail(k_exit_output, e.what());
+  }
+  timings.write_ms = milliseconds_since(t);
+
+  t = Clock::now();
+  const rc::MeshCheck check = rc::check_mesh(result.value().mesh);
+  timings.check_ms = milliseconds_since(t);
+
+  if (!options.report.empty()) {
+    timings.total_ms = milliseconds_since(start);
+    const std::string text = make_report(options, result.value(), check, timings).dump(2) + "\n";
+    std::ofstream out(options.report, std::ios::binary | std::ios::trunc);
+    out << text;
+    out.close();
+    if (!out) return fail(k_exit_output, options.report + ": cannot write the report");
+  }
+  std::printf("%s: %zu levels, %zu triangles, %zu component(s), genus %ld, %s%s, %zu ambiguous slab(s)\n",
+              options.output.c_str(), result.value().report.levels.size(), check.triangles, check.components,
+              check.genus, check.closed ? "closed" : "open", check.manifold ? " manifold" : " NOT manifold",
+              result.value().report.ambiguous_slabs);
+  return 0;
+}
 
 }  // namespace
 
@@ -40,24 +219,21 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (arg == "--report") {
-      if (i + 1 >= argc) {
-        std::fprintf(stderr, "lamina-reconstruct: --report needs a file name\n");
-        return 2;
-      }
+      if (i + 1 >= argc) return fail(k_exit_usage, "--report needs a file name");
       options.report = argv[++i];
     } else if (arg.starts_with("--")) {
-      std::fprintf(stderr, "lamina-reconstruct: unknown option '%s' (try --help)\n", argv[i]);
-      return 2;
+      return fail(k_exit_usage, "unknown option '" + std::string(arg) + "' (try --help)");
     } else {
       positional.emplace_back(arg);
     }
   }
-  if (positional.size() != 2) {
-    std::fprintf(stderr, "lamina-reconstruct: expected IN.contours and OUT.(ply|off|obj|stl) (try --help)\n");
-    return 2;
-  }
+  if (positional.size() != 2)
+    return fail(k_exit_usage, "expected IN.contours and OUT.(ply|off|obj|stl) (try --help)");
   options.input = positional[0];
   options.output = positional[1];
-  std::fprintf(stderr, "lamina-reconstruct: reconstruction is not implemented yet\n");
-  return 3;
+  try {
+    return run(options);
+  } catch (const std::exception& e) {  // a bug, not bad input: still one line, never a crash
+    return fail(1, std::string("internal error: ") + e.what());
+  }
 }
