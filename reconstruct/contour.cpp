@@ -59,6 +59,22 @@ Error make_error(ErrorCode code, const RawLevel& level, std::size_t contour, std
 
 double distance(const Point2& a, const Point2& b) { return std::hypot(a.x - b.x, a.y - b.y); }
 
+// Every point within tolerance of the line through the first point and the
+// point farthest from it (a bow-tie has zero area but is not collinear: it
+// is reported as a self-intersection instead).
+bool all_collinear(const std::vector<Point2>& points, double tolerance_mm) {
+  const Point2& a = points[0];
+  std::size_t far = 0;
+  for (std::size_t i = 1; i < points.size(); ++i)
+    if (distance(points[i], a) > distance(points[far], a)) far = i;
+  const Point2& b = points[far];
+  const double length = distance(a, b);
+  if (length <= tolerance_mm) return true;
+  for (const Point2& p : points)
+    if (std::abs((b.x - a.x) * (p.y - a.y) - (b.y - a.y) * (p.x - a.x)) / length > tolerance_mm) return false;
+  return true;
+}
+
 }  // namespace
 
 ContourRepairs clean_polygon(std::vector<Point2>& points, double tolerance_mm) {
@@ -136,7 +152,7 @@ Result<CleanLevel> clean_level(const RawLevel& level, const ContourOptions& opti
     out.repairs.duplicates += repairs.duplicates;
     out.repairs.collinear += repairs.collinear;
     out.repairs.spikes += repairs.spikes;
-    if (contour.points.size() < 3 || std::abs(signed_area(contour.points)) <= options.tolerance_mm * perimeter(contour.points)) {
+    if (contour.points.size() < 3 || all_collinear(contour.points, options.tolerance_mm)) {
       Error e = make_error(ErrorCode::kTooFewPoints, level, c,
                            "fewer than 3 distinct, non-collinear points (" + std::to_string(raw.points.size()) +
                                " given); a contour needs an enclosed area: re-probe it");

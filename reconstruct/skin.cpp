@@ -8,6 +8,7 @@
 #include <map>
 #include <numeric>
 #include <string>
+#include <unordered_map>
 #include <utility>
 
 #include <spdlog/spdlog.h>
@@ -73,6 +74,39 @@ std::vector<std::size_t> input_indices(const Level& level, const std::vector<std
   return out;
 }
 
+std::size_t non_manifold_own_edges(const SlabMesh& mesh, std::size_t first_triangle) {
+  std::unordered_map<std::uint64_t, int> uses;
+  for (std::size_t t = first_triangle; t < mesh.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      VertexRef a = mesh.triangles[t][static_cast<std::size_t>(k)], b = mesh.triangles[t][static_cast<std::size_t>((k + 1) % 3)];
+      if (tag_of(a) != k_own_vertex || tag_of(b) != k_own_vertex) continue;
+      if (a > b) std::swap(a, b);
+      ++uses[(static_cast<std::uint64_t>(a) << 32) | b];
+    }
+  std::size_t bad = 0;
+  for (const auto& [edge, count] : uses) bad += count != 2;
+  return bad;
+}
+
+double signed_material(const Level& level, const std::vector<std::size_t>& contours) {
+  double area = 0;
+  for (std::size_t c : contours) {
+    const ForestNode& node = level.forest.nodes[c];
+    area += node.kind == WallKind::kOuter ? node.area : -node.area;
+  }
+  return area;
+}
+
+// A shelf much wider than the spacing: the surface is nearly flat there (a
+// plateau); a level on or next to a flat face is not Morse, and shifting it
+// by a fraction of the spacing makes the section well defined.
+Warning plateau_warning(double lower_z, double upper_z, double shelf) {
+  const double spacing = upper_z - lower_z;
+  return {WarningKind::kPlateau, lower_z, SuggestedAction::kShiftLevel, lower_z + 0.25 * spacing,
+          "slab " + number(lower_z) + ".." + number(upper_z) + ": a flat shelf of " + number(shelf) +
+              " mm^2 (a plateau: a face nearly parallel to the levels); shift the nearer level off the face"};
+}
+
 StoredSlab build_slab(const StoredLevel& lower, const StoredLevel& upper, const SkinOptions& options) {
   StoredSlab slab;
   SlabReport& report = slab.report;
@@ -95,14 +129,34 @@ StoredSlab build_slab(const StoredLevel& lower, const StoredLevel& upper, const 
       for (const auto& [l, u] : group.tubes)
         tile_tube(lower.level.contours[l].points, lower.level.z, lower.base[l], upper.level.contours[u].points,
                   upper.level.z, upper.base[u], slab.mesh, tube);
+      // The shelf of a tube is at least the change of its area.
+      const double lower_area = signed_material(lower.level, group.lower_contours);
+      const double upper_area = signed_material(upper.level, group.upper_contours);
+      const double shelf = std::abs(lower_area - upper_area);
+      const double side = std::max(lower_area, upper_area);
+      if (side > 0 && shelf > options.plateau_fraction * side && std::sqrt(shelf) > 10 * spacing)
+        report.warnings.push_back(plateau_warning(lower.level.z, upper.level.z, shelf));
     } else {
       ++critical_groups;
+      const std::size_t first_triangle = slab.mesh.triangles.size();
       const BranchResult branch = build_branch(lower.level, group.lower_contours, lower.base, upper.level,
                                                group.upper_contours, upper.base, slab.mesh);
       const double lower_area = branch.lower_only_area + branch.common_area;
       const double upper_area = branch.upper_only_area + branch.common_area;
       if (lower_area + upper_area - branch.common_area > 0)
         t.iou = branch.common_area / (lower_area + upper_area - branch.common_area);
+      // Mid-slab edges must bound exactly two triangles. More means the
+      // two levels' regions touch along a curve without overlapping (a
+      // contour repeated exactly as a hole of the other level): the solid
+      // itself is not a manifold there.
+      const std::size_t contacts = non_manifold_own_edges(slab.mesh, first_triangle);
+      if (contacts > 0) {
+        report.warnings.push_back({WarningKind::kNumeric, lower.level.z, SuggestedAction::kShiftLevel,
+                                   lower.level.z + 0.25 * spacing,
+                                   "slab " + number(lower.level.z) + ".." + number(upper.level.z) + ": " +
+                                       std::to_string(contacts) + " mid-slab edges where the two levels' regions " +
+                                       "touch without overlapping (not a manifold); shift a level"});
+      }
       if (branch.added_vertices > 0) {
         report.warnings.push_back({WarningKind::kNumeric, lower.level.z, SuggestedAction::kShiftLevel,
                                    lower.level.z + 0.25 * spacing,
@@ -110,17 +164,10 @@ StoredSlab build_slab(const StoredLevel& lower, const StoredLevel& upper, const 
                                        "the two levels needed " + std::to_string(branch.added_vertices) +
                                        " extra points (near-coincident walls); shift a level"});
       }
-      // A shelf much wider than the spacing: the surface is nearly flat
-      // here (a plateau); a level on or next to a flat face is not Morse.
       const double shelf = std::max(branch.lower_only_area, branch.upper_only_area);
       const double side = branch.lower_only_area >= branch.upper_only_area ? lower_area : upper_area;
-      if (side > 0 && shelf > options.plateau_fraction * side && std::sqrt(shelf) > 10 * spacing) {
-        report.warnings.push_back({WarningKind::kPlateau, lower.level.z, SuggestedAction::kShiftLevel,
-                                   lower.level.z + 0.25 * spacing,
-                                   "slab " + number(lower.level.z) + ".." + number(upper.level.z) + ": a flat shelf of " +
-                                       number(shelf) + " mm^2 (a plateau: a face nearly parallel to the levels); " +
-                                       "shift the nearer level off the face"});
-      }
+      if (side > 0 && shelf > options.plateau_fraction * side && std::sqrt(shelf) > 10 * spacing)
+        report.warnings.push_back(plateau_warning(lower.level.z, upper.level.z, shelf));
     }
     if (group.by_shape) {
       report.warnings.push_back({WarningKind::kNonSimpleSlab, lower.level.z, SuggestedAction::kInsertLevel, z_mid,

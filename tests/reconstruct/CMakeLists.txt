@@ -6,5 +6,15 @@ lamina_add_test_binary(reconstruct
     contour_file_test.cpp
     slice_test.cpp
     shapes_test.cpp
+    contour_test.cpp
+    forest_test.cpp
+    likeness_test.cpp
+    correspondence_test.cpp
+    transition_test.cpp
+    tile_tube_test.cpp
+    cap_test.cpp
+    branch_test.cpp
+    skin_test.cpp
+    degenerate_test.cpp
   DEPS lamina_reconstruct
 )

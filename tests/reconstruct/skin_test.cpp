@@ -1,0 +1,185 @@
+#include "reconstruct/skin.hpp"
+
+#include <algorithm>
+#include <random>
+#include <set>
+
+#include <gtest/gtest.h>
+
+#include "reconstruct/mesh_check.hpp"
+#include "tests/reconstruct/level_helpers.hpp"
+#include "tests/reconstruct/shapes.hpp"
+
+namespace lamina::reconstruct {
+namespace {
+
+using test::circle;
+using test::raw_level;
+using test::rectangle;
+
+const test::Shape& shape(const std::string& name) {
+  static const auto shapes = test::analytic_shapes();
+  for (const auto& s : shapes)
+    if (s.name == name) return s;
+  throw std::runtime_error("no shape " + name);
+}
+
+std::multiset<TransitionKind> transitions(const SkinReport& report) {
+  std::multiset<TransitionKind> kinds;
+  for (const SlabReport& s : report.slabs)
+    for (const Transition& t : s.transitions) kinds.insert(t.kind);
+  return kinds;
+}
+
+// Vertices as a sorted list and triangles as sorted corner triples: equal
+// meshes compare equal whatever the vertex order.
+std::multiset<std::array<double, 9>> canonical(const TriangleMesh& mesh) {
+  std::multiset<std::array<double, 9>> out;
+  for (const auto& t : mesh.triangles) {
+    // Rotate so the smallest corner comes first (keeps orientation).
+    std::array<Point3, 3> c{mesh.vertices[t[0]], mesh.vertices[t[1]], mesh.vertices[t[2]]};
+    auto less = [](const Point3& a, const Point3& b) { return std::tie(a.x, a.y, a.z) < std::tie(b.x, b.y, b.z); };
+    while (less(c[1], c[0]) || less(c[2], c[0])) std::rotate(c.begin(), c.begin() + 1, c.end());
+    out.insert({c[0].x, c[0].y, c[0].z, c[1].x, c[1].y, c[1].z, c[2].x, c[2].y, c[2].z});
+  }
+  return out;
+}
+
+TEST(Skin, PartialSkinIsOpenOnlyAtItsEndsAndFinishCloses) {
+  const ContourSet sphere = test::slice(shape("sphere"), 2.0);
+  Skin skin;
+  std::size_t added = 0;
+  for (const RawLevel& level : sphere.levels) {
+    ASSERT_TRUE(skin.add_level(level).ok());
+    ++added;
+    const MeshCheck check = check_mesh(skin.mesh());
+    if (added >= 2) {
+      // One boundary loop per contour of the two end levels.
+      const auto& first = skin.report().levels.front();
+      const auto& last = skin.report().levels.back();
+      EXPECT_EQ(check.boundary_loops, first.contours + last.contours) << "after " << added << " levels";
+      EXPECT_TRUE(check.manifold);
+      EXPECT_TRUE(check.oriented);
+    }
+  }
+  ASSERT_TRUE(skin.finish().ok());
+  const MeshCheck closed = check_mesh(skin.mesh());
+  EXPECT_TRUE(closed.closed);
+  EXPECT_TRUE(closed.outward);
+  EXPECT_EQ(closed.genus, 0);
+}
+
+TEST(Skin, LevelsAddedInAnyOrderGiveTheOneShotMesh) {
+  const ContourSet pants = test::slice(shape("pants"), 2.0);
+  Result<Reconstruction> one_shot = reconstruct(pants);
+  ASSERT_TRUE(one_shot.ok());
+  std::vector<RawLevel> shuffled = pants.levels;
+  std::mt19937 random(7);
+  std::shuffle(shuffled.begin(), shuffled.end(), random);
+  Skin skin;
+  for (const RawLevel& level : shuffled) ASSERT_TRUE(skin.add_level(level).ok());
+  ASSERT_TRUE(skin.finish().ok());
+  EXPECT_EQ(canonical(skin.mesh()), canonical(one_shot.value().mesh));
+  EXPECT_EQ(skin.report().slabs.size(), pants.levels.size() - 1);
+}
+
+TEST(Skin, InsertLevelReplacesOneSlabByTwo) {
+  const test::Shape& torus = shape("torus_lying");
+  const ContourSet coarse = test::slice(torus, 4.0);
+  Skin skin;
+  for (const RawLevel& level : coarse.levels) ASSERT_TRUE(skin.add_level(level).ok());
+  ASSERT_TRUE(skin.finish().ok());
+  const std::size_t slabs = skin.report().slabs.size();
+  const auto z = skin.level_z();
+  const double mid = 0.5 * (z[3] + z[4]);
+  RawLevel refined = test::section(torus.f, mid, torus.x0, torus.y0, torus.x1, torus.y1, 0.5);
+  ASSERT_TRUE(skin.insert_level(refined).ok());
+  EXPECT_EQ(skin.report().slabs.size(), slabs + 1);
+  ASSERT_NE(skin.slab_report(z[3]), nullptr);
+  EXPECT_EQ(skin.slab_report(z[3])->upper_z, mid);
+  EXPECT_EQ(skin.slab_report(mid)->upper_z, z[4]);
+  const MeshCheck check = check_mesh(skin.mesh());
+  EXPECT_TRUE(check.closed);
+  EXPECT_EQ(check.genus, 1);
+  EXPECT_EQ(check.self_intersections, 0u);
+  // Outside the range it is refused.
+  RawLevel outside = refined;
+  outside.z = z.back() + 10;
+  Status s = skin.insert_level(outside);
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.error->code, ErrorCode::kNotBetweenLevels);
+}
+
+TEST(Skin, BadInputLeavesTheSkinUnchanged) {
+  Skin skin;
+  ASSERT_TRUE(skin.add_level(raw_level(0, {circle(0, 0, 10, 40)})).ok());
+  ASSERT_TRUE(skin.add_level(raw_level(1, {circle(0, 0, 9, 40)})).ok());
+  const auto before = canonical(skin.mesh());
+  const std::vector<Point2> bowtie{{0, 0}, {10, 10}, {10, 0}, {0, 10}};
+  RawLevel bad = raw_level(2, {bowtie});
+  bad.source_line = 42;
+  Status s = skin.add_level(bad);
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.error->code, ErrorCode::kSelfIntersection);
+  EXPECT_NE(s.error->message.find("line 42"), std::string::npos);
+  Status duplicate = skin.add_level(raw_level(1, {circle(0, 0, 5, 20)}));
+  ASSERT_FALSE(duplicate.ok());
+  EXPECT_EQ(duplicate.error->code, ErrorCode::kDuplicateLevel);
+  EXPECT_EQ(skin.level_count(), 2u);
+  EXPECT_EQ(canonical(skin.mesh()), before);
+  Skin lonely;
+  ASSERT_TRUE(lonely.add_level(raw_level(0, {circle(0, 0, 10, 40)})).ok());
+  EXPECT_EQ(lonely.finish().error->code, ErrorCode::kTooFewLevels);
+}
+
+TEST(Skin, ReversedLevelOrderGivesTheMirrorWithTheSameTopology) {
+  for (const char* name : {"pants", "cup", "c_into_ring", "torus_lying", "island_in_hole"}) {
+    const ContourSet up = test::slice(shape(name), 1.5);
+    ContourSet down = up;
+    for (RawLevel& level : down.levels) level.z = -level.z;
+    std::reverse(down.levels.begin(), down.levels.end());
+    Result<Reconstruction> a = reconstruct(up), b = reconstruct(down);
+    ASSERT_TRUE(a.ok() && b.ok()) << name;
+    const MeshCheck ca = check_mesh(a.value().mesh), cb = check_mesh(b.value().mesh);
+    EXPECT_EQ(ca.genus, cb.genus) << name;
+    EXPECT_EQ(ca.components, cb.components) << name;
+    EXPECT_TRUE(cb.closed && cb.manifold && cb.outward) << name;
+    EXPECT_EQ(cb.self_intersections, 0u) << name;
+    EXPECT_NEAR(ca.volume, cb.volume, 0.01 * ca.volume) << name;
+    // The mirror of each transition: births become deaths, branches merges.
+    auto mirrored = transitions(b.value().report);
+    auto expected = transitions(a.value().report);
+    EXPECT_EQ(mirrored.count(TransitionKind::kBirth), expected.count(TransitionKind::kDeath)) << name;
+    EXPECT_EQ(mirrored.count(TransitionKind::kBranch), expected.count(TransitionKind::kMerge)) << name;
+    EXPECT_EQ(mirrored.count(TransitionKind::kHoleBirth), expected.count(TransitionKind::kHoleDeath)) << name;
+    EXPECT_EQ(mirrored.count(TransitionKind::kCroissantDonut), expected.count(TransitionKind::kCroissantDonut)) << name;
+  }
+}
+
+TEST(Skin, ReportsTheTransitionsEachShapeImplies) {
+  auto kinds = [](const char* name) {
+    Result<Reconstruction> r = reconstruct(test::slice(shape(name), 1.5));
+    EXPECT_TRUE(r.ok());
+    return transitions(r.value().report);
+  };
+  const auto pants = kinds("pants");
+  EXPECT_EQ(pants.count(TransitionKind::kMerge), 1u);  // two legs join going up
+  const auto lying = kinds("torus_lying");
+  EXPECT_EQ(lying.count(TransitionKind::kBranch), 1u);
+  EXPECT_EQ(lying.count(TransitionKind::kMerge), 1u);
+  const auto cup = kinds("cup");
+  EXPECT_EQ(cup.count(TransitionKind::kHoleBirth), 1u);
+  const auto ring = kinds("c_into_ring");
+  EXPECT_EQ(ring.count(TransitionKind::kCroissantDonut), 1u);
+  const auto island = kinds("island_in_hole");
+  // The floor around the post is an annular flat face: the hole and the
+  // island appear together (two critical points: n:m, flagged).
+  EXPECT_EQ(island.count(TransitionKind::kComplex), 1u);
+  EXPECT_GE(island.count(TransitionKind::kDeath), 1u);  // the post's top
+  Result<Reconstruction> torus = reconstruct(test::slice(shape("torus_lying"), 1.5));
+  ASSERT_TRUE(torus.ok());
+  EXPECT_EQ(torus.value().report.implied_euler_characteristic, check_mesh(torus.value().mesh).euler_characteristic);
+}
+
+}  // namespace
+}  // namespace lamina::reconstruct
