@@ -10,6 +10,8 @@ lamina_add_library(lamina_sim
     primitives.cpp
     probe_physics.cpp
     pty.cpp
+    section.cpp
+    sim_device.cpp
   DEPS
     lamina_drivers
     spdlog::spdlog

@@ -5,6 +5,7 @@
 #include <CGAL/AABB_tree.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/IO/polygon_soup_io.h>
+#include <CGAL/Polygon_mesh_processing/connected_components.h>
 #include <CGAL/Polygon_mesh_processing/measure.h>
 #include <CGAL/Polygon_mesh_processing/orient_polygon_soup.h>
 #include <CGAL/Polygon_mesh_processing/orientation.h>
@@ -120,8 +121,17 @@ std::unique_ptr<Part::Impl> build(std::vector<Point> points, std::vector<Polygon
     }
     if (options.logger) options.logger->warn("{} (accepted: --allow-open)", message);
   } else {
+    // One body: the extreme-vertex test is enough; several (nested) bodies
+    // need CGAL's volume nesting, which costs much more.
+    auto component = surface.add_property_map<SurfaceMesh::Face_index, std::size_t>("f:component", 0).first;
+    const std::size_t components = PMP::connected_components(surface, component);
+    surface.remove_property_map(component);
     const double volume_before = signed_volume(surface);
-    PMP::orient_to_bound_a_volume(surface);
+    if (components == 1) {
+      if (!PMP::is_outward_oriented(surface)) PMP::reverse_face_orientations(surface);
+    } else {
+      PMP::orient_to_bound_a_volume(surface);
+    }
     const double volume_after = signed_volume(surface);
     if (std::abs(volume_after - volume_before) > 1e-9 * std::abs(volume_after)) {
       report.reoriented = true;

@@ -8,3 +8,5 @@ function(lamina_add_bench name)
 endfunction()
 
 lamina_add_bench(geometry SOURCES geometry_bench.cpp DEPS lamina_reconstruct)
+lamina_add_bench(sim SOURCES sim_bench.cpp DEPS lamina_sim)
+target_compile_definitions(bench_sim PRIVATE LAMINA_CGAL_MESHES="${LAMINA_CGAL_MESHES}")

@@ -3,7 +3,11 @@ lamina_add_test_binary(sim
     fault_spec_test.cpp
     machine_test.cpp
     part_spec_test.cpp
+    part_test.cpp
+    primitives_test.cpp
     probe_physics_test.cpp
     pty_test.cpp
+    section_test.cpp
+    sim_device_test.cpp
   DEPS lamina_sim
 )
