@@ -5,6 +5,7 @@ lamina_add_test_binary(reconstruct
     mesh_io_test.cpp
     contour_file_test.cpp
     slice_test.cpp
+    dev_meshes_test.cpp
     shapes_test.cpp
     contour_test.cpp
     forest_test.cpp

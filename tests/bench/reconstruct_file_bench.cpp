@@ -1,0 +1,43 @@
+// The elephant at 60 levels from its contour file, whole run: read and parse
+// the file, reconstruct, encode the PLY (issue 3 target: at most 30 ms).
+//   ./build/<dir>/tests/bench/bench_reconstruct_file
+
+#include <filesystem>
+#include <string>
+
+#include <benchmark/benchmark.h>
+
+#include "reconstruct/contour_file.hpp"
+#include "tests/reconstruct/dev_meshes.hpp"
+
+namespace {
+
+namespace rc = lamina::reconstruct;
+
+void elephant_from_file(benchmark::State& state) {
+  const auto levels = static_cast<std::size_t>(state.range(0));
+  const rc::TriangleMesh elephant = rc::proof::load_dev_mesh("elephant");
+  const rc::Slices slices = rc::slice_mesh(elephant, rc::generic_levels(elephant, levels));
+  const auto path = std::filesystem::temp_directory_path() / ("lamina_bench_elephant_" + std::to_string(levels) + ".contours");
+  rc::write_contour_file(slices.contours, path);
+  std::size_t triangles = 0, bytes = 0;
+  for (auto _ : state) {
+    const rc::ContourSet contours = rc::read_contour_file(path);
+    auto result = rc::reconstruct(contours);
+    if (!result) {
+      state.SkipWithError(result.error().message.c_str());
+      break;
+    }
+    const std::string ply = rc::encode_mesh(result.value().mesh, rc::MeshFormat::ply);
+    triangles = result.value().mesh.triangles.size();
+    bytes = ply.size();
+    benchmark::DoNotOptimize(bytes);
+  }
+  state.counters["triangles"] = static_cast<double>(triangles);
+  state.counters["ply_bytes"] = static_cast<double>(bytes);
+  state.counters["file_bytes"] = static_cast<double>(std::filesystem::file_size(path));
+  std::filesystem::remove(path);
+}
+BENCHMARK(elephant_from_file)->Arg(60)->Arg(120)->Unit(benchmark::kMillisecond);
+
+}  // namespace
