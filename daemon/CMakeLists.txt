@@ -3,7 +3,11 @@
 lamina_add_library(lamina_daemon
   SOURCES
     cli.cpp
+    config.cpp
+    crc32.cpp
+    journal.cpp
     logging.cpp
+    plane_frame.cpp
   DEPS
     lamina_reconstruct
     lamina_drivers

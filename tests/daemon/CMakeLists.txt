@@ -1,6 +1,10 @@
 lamina_add_test_binary(daemon
   SOURCES
     cli_test.cpp
+    config_test.cpp
+    crc32_test.cpp
+    journal_test.cpp
     logging_test.cpp
+    plane_frame_test.cpp
   DEPS lamina_daemon
 )

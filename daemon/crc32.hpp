@@ -1,0 +1,14 @@
+#pragma once
+// CRC-32 (IEEE 802.3, as zlib and PNG use: reflected polynomial 0xEDB88320,
+// initial value and final xor 0xFFFFFFFF). Check value: crc32("123456789") =
+// 0xCBF43926. Table-driven, one byte at a time.
+
+#include <cstddef>
+#include <cstdint>
+
+namespace lamina::daemon {
+
+/// Continue a CRC over more bytes: crc32(b, crc32(a)) == crc32(a + b).
+std::uint32_t crc32(const void* data, std::size_t size, std::uint32_t previous = 0) noexcept;
+
+}  // namespace lamina::daemon
