@@ -175,6 +175,7 @@ struct ModbusDevice::Impl : std::enable_shared_from_this<ModbusDevice::Impl> {
     if (retries < 0) retries = options_.retries;
     auto backoff = options_.retry_backoff;
     Error last = make_error(DeviceError::io, what + ": not attempted");
+    bool timed_out = false;  // a reply that comes after a timeout is a late one, not garbage
     for (int attempt = 0; attempt <= retries; ++attempt) {
       if (attempt > 0) {
         if (stop_aware && sleep_interruptible(backoff)) break;
@@ -197,10 +198,17 @@ struct ModbusDevice::Impl : std::enable_shared_from_this<ModbusDevice::Impl> {
         last = make_error(DeviceError::timeout, where() + ": " + what + ": no answer within " +
                                                     std::to_string(options_.response_timeout.count()) + " ms (" +
                                                     std::to_string(attempt + 1) + " attempts); check cable, power and unit id");
+        timed_out = true;
         modbus_flush(ctx_);
       } else if (is_garbage(err)) {
-        last = make_error(DeviceError::protocol, where() + ": " + what + ": bad reply: " + modbus_strerror(err) +
-                                                     "; check baud rate, parity and unit id");
+        if (timed_out) {
+          last = make_error(DeviceError::timeout, where() + ": " + what + ": replies come later than " +
+                                                      std::to_string(options_.response_timeout.count()) +
+                                                      " ms (a late answer to an earlier request arrived); check the link load");
+        } else {
+          last = make_error(DeviceError::protocol, where() + ": " + what + ": bad reply: " + modbus_strerror(err) +
+                                                       "; check baud rate, parity and unit id");
+        }
         modbus_flush(ctx_);
       } else {
         last = make_error(DeviceError::disconnected, where() + ": " + what + ": link lost: " + modbus_strerror(err));

@@ -415,6 +415,8 @@ private:
         raise_alarm(ModbusAlarm::outside_envelope, e.message);
       } else if (e.code == drivers::make_error_code(DeviceError::probe_in_contact)) {
         raise_alarm(ModbusAlarm::probe_in_contact, e.message);
+      } else if (e.code == drivers::make_error_code(DeviceError::not_homed)) {
+        raise_alarm(ModbusAlarm::not_homed, e.message);
       } else {
         raise_alarm(ModbusAlarm::bad_request, e.message);
       }
