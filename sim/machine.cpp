@@ -112,6 +112,21 @@ struct Machine::Impl {
   bool homed = false;
   double time_s = 0;
   bool known_free = false;  ///< the ball is known not to touch or sit inside the part
+  /// The path of the last probe move up to where it stopped, already swept
+  /// and found free: a retract back along it needs no new sweep.
+  std::optional<std::pair<Vec3, Vec3>> free_path;
+
+  /// True when the move from `position` to `target` runs back along free_path.
+  bool retracts_along_free_path(Vec3 target) const {
+    if (!free_path || !(position == free_path->second)) return false;
+    const Vec3 back = sub(free_path->first, position), move = sub(target, position);
+    const double back_length = norm(back), move_length = norm(move);
+    if (back_length == 0 || move_length > back_length) return false;
+    const Vec3 c{back.y * move.z - back.z * move.y, back.z * move.x - back.x * move.z, back.x * move.y - back.y * move.x};
+    const double lateral = norm(c) / back_length;  // distance of the target from the free line
+    const double along = back.x * move.x + back.y * move.y + back.z * move.z;
+    return along >= 0 && lateral <= 1e-9;
+  }
   Random random;
 
   Impl(std::shared_ptr<const Part> p, MachineOptions o)
@@ -183,6 +198,7 @@ struct Machine::Impl {
   void commit(const Motion& motion) {
     position = motion.end;
     time_s += motion.duration_s;
+    free_path.reset();
   }
 };
 
@@ -216,7 +232,7 @@ drivers::Result<Motion> Machine::move(Vec3 target, double feed_mm_per_min) {
   // A ball already in the material (set_position, a missed-touch fault) may
   // be driven out: there is nothing left to protect.
   const bool start_clear = impl_->check_start_clear().ok();
-  if (start_clear && impl_->part) {
+  if (start_clear && impl_->part && !impl_->retracts_along_free_path(target)) {
     if (auto contact = impl_->part->probe_tree().first_contact(impl_->position, target, impl_->options.stylus_radius_mm))
       return drivers::make_error(drivers::DeviceError::probe_in_contact,
                                  "a move to " + format_point(target) + " would drive the stylus ball into the part at " +
@@ -285,10 +301,12 @@ drivers::Result<Motion> Machine::probe(Vec3 target, double feed_mm_per_min) {
   }
   m.commit(motion);
   if (motion.missed_touch) m.known_free = false;
+  else if (!motion.false_touch) m.free_path = std::make_pair(motion.start, motion.end);
   return motion;
 }
 
 void Machine::interrupt(const Motion& motion, double t_s) {
+  impl_->free_path.reset();
   const double t = std::clamp(t_s, 0.0, motion.duration_s);
   impl_->position = motion.at(t);
   impl_->time_s -= motion.duration_s - t;
@@ -296,6 +314,7 @@ void Machine::interrupt(const Motion& motion, double t_s) {
 }
 
 void Machine::set_position(Vec3 p) noexcept {
+  impl_->free_path.reset();
   impl_->position = p;
   impl_->known_free = false;
 }

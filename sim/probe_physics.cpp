@@ -172,6 +172,10 @@ std::optional<SweepContact> ProbeTree::first_contact(Vec3 from, Vec3 to, double 
       const double h0 = dot(from - tri.a, tri.normal);
       const double hd = dot(d, tri.normal);
       const Vec3& n = tri.normal;
+      // The centre stays farther than r from the plane, on one side, over
+      // the rest of the sweep: no part of this triangle can be touched.
+      const double h_end = h0 + hd * std::min(t_best, 1.0);
+      if ((h0 > radius && h_end > radius) || (h0 < -radius && h_end < -radius)) return;
       auto inside = [&](Vec3 q) {
         return dot(cross(tri.b - tri.a, q - tri.a), n) >= 0 && dot(cross(tri.c - tri.b, q - tri.b), n) >= 0 &&
                dot(cross(tri.a - tri.c, q - tri.c), n) >= 0;

@@ -81,29 +81,33 @@ void BM_SweptBallContactBunny(benchmark::State& state) {
 }
 BENCHMARK(BM_SweptBallContactBunny);
 
-/// A whole Machine::probe: start checks (contact, inside), sweep, noise, time.
-void BM_MachineProbeBunny(benchmark::State& state) {
+/// A probing cycle on the Machine: probe toward the part, then retract to the
+/// start (the retract is a checked move too). Counts touches per second.
+void BM_MachineProbeAndRetractBunny(benchmark::State& state) {
   lamina::sim::MachineOptions options;
   options.noise_sigma_mm = 0.002;
   lamina::sim::Machine machine(bunny(), options);
   (void)machine.home();
   const auto& list = probes();
   std::size_t i = 0;
+  machine.set_position(list[0].from);
   for (auto _ : state) {
-    const Probe& p = list[i++ % list.size()];
-    state.PauseTiming();
-    machine.set_position(p.from);
-    (void)machine.probe(p.from, 300);  // zero-length: settles the inside check outside the timing
-    state.ResumeTiming();
+    const Probe& p = list[i % list.size()];
     auto hit = machine.probe(p.to, 300);
+    auto back = machine.move(p.from, 3000);
     benchmark::DoNotOptimize(hit);
+    benchmark::DoNotOptimize(back);
+    // The next probe starts from its own start point, placed by hand (a
+    // planner's clearance moves would bring it there); the probe then pays
+    // the inside-material test of a new position: a conservative figure.
+    machine.set_position(list[++i % list.size()].from);
   }
   state.counters["touches_per_s"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
-BENCHMARK(BM_MachineProbeBunny);
+BENCHMARK(BM_MachineProbeAndRetractBunny);
 
-/// The same, including the inside-material test a probe needs after the
-/// stylus was placed by hand (set_position) or after a fault.
+/// Machine::probe alone, after set_position: includes the inside-material
+/// test (CGAL Side_of_triangle_mesh) a probe needs when the position is new.
 void BM_MachineProbeAfterSetPositionBunny(benchmark::State& state) {
   lamina::sim::Machine machine(bunny(), lamina::sim::MachineOptions{});
   (void)machine.home();

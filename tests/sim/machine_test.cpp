@@ -97,6 +97,31 @@ TEST(Machine, TouchesTheSphereWithinOneMicronFromEveryDirection) {
   EXPECT_LT(worst_analytic, k_primitive_tolerance_mm + 1e-6);
 }
 
+TEST(Machine, TouchesAimedAtVerticesAndEdgesOfTheTessellation) {
+  // Along the ray from the centre through a mesh vertex (which lies on the
+  // true sphere) the ball meets that vertex first: centre at exactly R + r.
+  // Through an edge's midpoint it meets the edge: at |midpoint - centre| + r.
+  Machine machine(sphere_part(), options());
+  must(machine.home());
+  const double r = 1.0;
+  const auto& mesh = sphere_part()->mesh();
+  for (std::size_t i = 0; i < mesh.triangles.size(); i += 97) {
+    const auto& t = mesh.triangles[i];
+    const Vec3 vertex = mesh.vertices[t[0]];
+    const Vec3 middle = mul(0.5, add(mesh.vertices[t[1]], mesh.vertices[t[2]]));
+    for (const Vec3& aim : {vertex, middle}) {
+      const Vec3 d = mul(1 / norm(sub(aim, k_centre)), sub(aim, k_centre));
+      const Vec3 start = add(k_centre, mul(k_radius + r + 5, d));
+      if (!drivers::Envelope{{0, 0, 0}, {300, 300, 200}}.contains(start)) continue;
+      machine.set_position(start);
+      const Motion hit = must(machine.probe(k_centre, 300));
+      ASSERT_TRUE(hit.touched);
+      EXPECT_NEAR(norm(sub(hit.touch_position, k_centre)), norm(sub(aim, k_centre)) + r, 1e-6);
+      EXPECT_NEAR(sphere_part()->distance(hit.touch_position), r, 1e-6);
+    }
+  }
+}
+
 TEST(Machine, GrazingTouchesSitOnTheMesh) {
   // Lines that pass the centre at an offset just under R + r: the ball grazes
   // the sphere, contact lands on vertices and edges of the tessellation.
@@ -159,6 +184,10 @@ TEST(Machine, ProbeStartingInContactOrInsideIsAnError) {
   auto again = machine.probe({150, 150, 60}, 300);
   ASSERT_FALSE(again.ok());
   EXPECT_EQ(again.error().code, DeviceError::probe_in_contact);
+  auto deeper = machine.move({150, 150, 60}, 3000);  // a plain move deeper is refused too
+  ASSERT_FALSE(deeper.ok());
+  EXPECT_EQ(deeper.error().code, DeviceError::probe_in_contact);
+  must(machine.move({150, 150, 120}, 3000));  // retract part-way along the probe's path
   must(machine.move({150, 150, 180}, 3000));
 }
 
