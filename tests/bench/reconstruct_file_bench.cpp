@@ -2,6 +2,7 @@
 // the file, reconstruct, encode the PLY (issue 3 target: at most 30 ms).
 //   ./build/<dir>/tests/bench/bench_reconstruct_file
 
+#include <cstdint>
 #include <filesystem>
 #include <string>
 
@@ -39,5 +40,30 @@ void elephant_from_file(benchmark::State& state) {
   std::filesystem::remove(path);
 }
 BENCHMARK(elephant_from_file)->Arg(60)->Arg(120)->Unit(benchmark::kMillisecond);
+
+// The I/O share of the whole run: parsing the contour file alone, and
+// encoding the reconstructed mesh alone.
+void elephant_read_contours(benchmark::State& state) {
+  const rc::TriangleMesh elephant = rc::proof::load_dev_mesh("elephant");
+  const rc::Slices slices = rc::slice_mesh(elephant, rc::generic_levels(elephant, static_cast<std::size_t>(state.range(0))));
+  const std::string text = rc::encode_contour_file(slices.contours);
+  for (auto _ : state) {
+    auto contours = rc::parse_contour_file(text);
+    benchmark::DoNotOptimize(contours);
+  }
+  state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations() * text.size()));
+}
+BENCHMARK(elephant_read_contours)->Arg(60)->Unit(benchmark::kMillisecond);
+
+void elephant_encode_mesh(benchmark::State& state) {
+  const rc::TriangleMesh elephant = rc::proof::load_dev_mesh("elephant");
+  const auto format = static_cast<rc::MeshFormat>(state.range(0));
+  for (auto _ : state) {
+    auto bytes = rc::encode_mesh(elephant, format);
+    benchmark::DoNotOptimize(bytes);
+  }
+  state.SetLabel(std::string(rc::to_string(format)) + ", " + std::to_string(elephant.triangles.size()) + " triangles");
+}
+BENCHMARK(elephant_encode_mesh)->DenseRange(0, 3)->Unit(benchmark::kMillisecond);
 
 }  // namespace
