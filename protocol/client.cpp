@@ -98,6 +98,7 @@ HttpReply http_request(const ClientOptions& options, const std::string& method, 
   request.prepare_payload();
 
   beast::flat_buffer buffer;
+  buffer.reserve(256 * 1024);  // Beast reads up to the free capacity: 512-byte reads otherwise
   http::response_parser<http::string_body> parser;
   parser.body_limit(std::uint64_t{4} << 30);
   stream.expires_after(options.timeout);
