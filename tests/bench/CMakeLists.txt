@@ -14,3 +14,4 @@ lamina_add_bench(reconstruct_file SOURCES reconstruct_file_bench.cpp DEPS lamina
 target_compile_definitions(bench_reconstruct_file PRIVATE LAMINA_CGAL_MESHES="${LAMINA_CGAL_MESHES}")
 lamina_add_bench(sim SOURCES sim_bench.cpp DEPS lamina_sim)
 target_compile_definitions(bench_sim PRIVATE LAMINA_CGAL_MESHES="${LAMINA_CGAL_MESHES}")
+lamina_add_bench(protocol SOURCES protocol_bench.cpp ../protocol/fake_scan_service.cpp DEPS lamina_protocol)
