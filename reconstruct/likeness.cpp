@@ -1,8 +1,10 @@
 #include "reconstruct/likeness.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <iterator>
 #include <list>
+#include <optional>
 
 #include <CGAL/Boolean_set_operations_2.h>
 #include <CGAL/Exact_predicates_exact_constructions_kernel.h>
@@ -10,6 +12,7 @@
 #include <CGAL/Polygon_with_holes_2.h>
 
 #include "reconstruct/polygon_util.hpp"
+#include "reconstruct/segment_index.hpp"
 
 namespace lamina::reconstruct {
 namespace {
@@ -53,6 +56,82 @@ BoundingBox box_of(const std::vector<Region>& regions) {
   return box;
 }
 
+// |A n B| by Green's theorem on the overlay of the two boundaries: the
+// boundary of A n B is made of the pieces of each boundary that lie inside
+// the other region, so the shoelace sum over those pieces is its area. This
+// is exact up to the rounding of the crossing points and linear in the
+// input; it needs boundaries in general position (crossings only), and
+// returns nothing otherwise so that CGAL's booleans decide.
+std::optional<double> overlay_intersection_area(const std::vector<Region>& first, const std::vector<Region>& second,
+                                                double dx, double dy) {
+  // Material on the left of every loop: outer walls CCW, holes CW.
+  std::vector<std::vector<Point2>> loops_a, loops_b;
+  auto add_loops = [](const std::vector<Region>& regions, double ox, double oy, std::vector<std::vector<Point2>>& loops) {
+    for (const Region& r : regions) {
+      for (std::size_t k = 0; k <= r.holes.size(); ++k) {
+        std::vector<Point2> loop = k == 0 ? r.outer : r.holes[k - 1];
+        for (Point2& p : loop) p.x += ox, p.y += oy;
+        if ((signed_area(loop) > 0) != (k == 0)) std::reverse(loop.begin(), loop.end());
+        loops.push_back(std::move(loop));
+      }
+    }
+  };
+  add_loops(first, 0, 0, loops_a);
+  add_loops(second, dx, dy, loops_b);
+  std::vector<Segment> sa, sb;
+  for (std::size_t k = 0; k < loops_a.size(); ++k) append_segments(loops_a[k], static_cast<std::uint32_t>(k), sa);
+  for (std::size_t k = 0; k < loops_b.size(); ++k) append_segments(loops_b[k], static_cast<std::uint32_t>(k), sb);
+  struct Cut {
+    double t;
+    Point2 p;
+  };
+  std::vector<std::vector<Cut>> cuts_a(sa.size()), cuts_b(sb.size());
+  for (const auto& [i, j] : near_pairs(sa, sb, 0.0)) {
+    const SegmentRelation r = relate(sa[i].a, sa[i].b, sb[j].a, sb[j].b);
+    if (r == SegmentRelation::kDisjoint) continue;
+    if (r != SegmentRelation::kCross) return std::nullopt;
+    const Point2 p = crossing_point(sa[i].a, sa[i].b, sb[j].a, sb[j].b);
+    auto param = [](const Segment& s, const Point2& q) {
+      const double ex = s.b.x - s.a.x, ey = s.b.y - s.a.y;
+      return ((q.x - s.a.x) * ex + (q.y - s.a.y) * ey) / (ex * ex + ey * ey);
+    };
+    cuts_a[i].push_back({param(sa[i], p), p});
+    cuts_b[j].push_back({param(sb[j], p), p});
+  }
+  const Point2 origin = first.empty() || first[0].outer.empty() ? Point2{} : first[0].outer[0];
+  auto inside = [](const Point2& p, const std::vector<std::vector<Point2>>& loops) {
+    bool in = false;
+    for (const auto& loop : loops) in = in != point_in_polygon(p, loop);
+    return in;
+  };
+  // Sum over the loops of one side of the pieces inside the other side.
+  auto sum = [&](const std::vector<std::vector<Point2>>& loops, const std::vector<Segment>& segments,
+                 std::vector<std::vector<Cut>>& cuts, const std::vector<std::vector<Point2>>& other) {
+    double twice = 0;
+    std::size_t s = 0;
+    for (const auto& loop : loops) {
+      bool in = inside(loop[0], other);
+      for (std::size_t e = 0; e < loop.size(); ++e, ++s) {
+        auto& list = cuts[s];
+        std::sort(list.begin(), list.end(), [](const Cut& x, const Cut& y) { return x.t < y.t; });
+        Point2 from = segments[s].a;
+        auto add = [&](const Point2& to) {
+          if (in) twice += (from.x - origin.x) * (to.y - origin.y) - (to.x - origin.x) * (from.y - origin.y);
+          from = to;
+        };
+        for (const Cut& c : list) {
+          add(c.p);
+          in = !in;
+        }
+        add(segments[s].b);
+      }
+    }
+    return twice;
+  };
+  const double twice = sum(loops_a, sa, cuts_a, loops_b) + sum(loops_b, sb, cuts_b, loops_a);
+  return std::max(0.0, 0.5 * twice);
+}
+
 Likeness measure_pair(const std::vector<Region>& first, const std::vector<Region>& second, double dx, double dy) {
   Likeness result;
   const RegionMeasures a = measure(first), b = measure(second);
@@ -65,10 +144,14 @@ Likeness measure_pair(const std::vector<Region>& first, const std::vector<Region
     result.second_only_area = b.area;
     return result;
   }
-  const PolygonSet sa = to_set(first), sb = to_set(second, dx, dy);
-  PolygonSet intersection = sa;
-  intersection.intersection(sb);
-  result.intersection_area = area_of(intersection);
+  if (const auto fast = overlay_intersection_area(first, second, dx, dy)) {
+    result.intersection_area = *fast;
+  } else {
+    const PolygonSet sa = to_set(first), sb = to_set(second, dx, dy);
+    PolygonSet intersection = sa;
+    intersection.intersection(sb);
+    result.intersection_area = area_of(intersection);
+  }
   result.union_area = a.area + b.area - result.intersection_area;
   result.first_only_area = a.area - result.intersection_area;
   result.second_only_area = b.area - result.intersection_area;

@@ -35,7 +35,7 @@ namespace lamina::reconstruct {
 
 struct SkinOptions {
   LevelOptions level;
-  std::size_t tube_band = 24;        ///< half width of the tiling DP band, in points
+  std::size_t tube_band = 16;        ///< half width of the tiling DP band, in points
   double plateau_fraction = 0.6;     ///< shelf share of a group's area above which a near-coincident step is a plateau
 };
 

@@ -52,7 +52,13 @@ double tile_tube(const std::vector<Point2>& lower, double z_lower, std::uint32_t
 
   // Band of columns per row around the arc-length correspondence.
   const std::size_t w = std::max<std::size_t>(options.band, std::max(m, n) / 50 + 2);
-  std::vector<std::size_t> lo(m + 1), hi(m + 1);
+  // Scratch reused between calls: the DP grid of a 10,000-point tube is a
+  // few MB, and fresh pages for it would cost more than the DP itself.
+  thread_local std::vector<std::size_t> lo, hi, offset;
+  thread_local std::vector<double> cost;
+  thread_local std::vector<unsigned char> from_lower;
+  lo.assign(m + 1, 0);
+  hi.assign(m + 1, 0);
   std::size_t j_star = 0;
   for (std::size_t i = 0; i <= m; ++i) {
     while (j_star < n && std::abs(tb[j_star + 1] - ta[i]) <= std::abs(tb[j_star] - ta[i])) ++j_star;
@@ -69,11 +75,11 @@ double tile_tube(const std::vector<Point2>& lower, double z_lower, std::uint32_t
 
   // cost[i][j - lo[i]]: least area of a tiling from (0,0) to (i,j).
   // from_lower: the last step advanced along the lower contour.
-  std::vector<std::size_t> offset(m + 2, 0);
+  offset.assign(m + 2, 0);
   for (std::size_t i = 0; i <= m; ++i) offset[i + 1] = offset[i] + (hi[i] - lo[i] + 1);
   const double inf = std::numeric_limits<double>::infinity();
-  std::vector<double> cost(offset[m + 1], inf);
-  std::vector<unsigned char> from_lower(offset[m + 1], 0);
+  cost.assign(offset[m + 1], inf);
+  from_lower.assign(offset[m + 1], 0);
   auto at = [&](std::size_t i, std::size_t j) { return offset[i] + (j - lo[i]); };
   cost[at(0, 0)] = 0;
   for (std::size_t i = 0; i <= m; ++i) {

@@ -17,7 +17,7 @@
 namespace lamina::reconstruct {
 
 struct TubeOptions {
-  std::size_t band = 24;  ///< half width of the DP band, points (grows with contour size)
+  std::size_t band = 16;  ///< half width of the DP band, points (grows with contour size)
 };
 
 /// Appends to `out` the triangles of the tube between `lower` (at z_lower)
