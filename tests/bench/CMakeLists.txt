@@ -16,3 +16,4 @@ target_compile_definitions(bench_reconstruct_file PRIVATE LAMINA_CGAL_MESHES="${
 lamina_add_bench(sim SOURCES sim_bench.cpp DEPS lamina_sim)
 target_compile_definitions(bench_sim PRIVATE LAMINA_CGAL_MESHES="${LAMINA_CGAL_MESHES}")
 lamina_add_bench(protocol SOURCES protocol_bench.cpp ../protocol/fake_scan_service.cpp DEPS lamina_protocol)
+lamina_add_bench(modbus SOURCES modbus_bench.cpp DEPS lamina_drivers lamina_sim)

@@ -1,6 +1,7 @@
 lamina_add_test_binary(sim
   SOURCES
     fault_spec_test.cpp
+    modbus_emulator_test.cpp
     machine_test.cpp
     part_spec_test.cpp
     part_test.cpp
@@ -11,3 +12,6 @@ lamina_add_test_binary(sim
     sim_device_test.cpp
   DEPS lamina_sim
 )
+
+# The Modbus emulator as a process, for tests/scenarios/modbus_mbpoll.sh.
+lamina_add_executable(lamina-modbus-emulator SOURCES modbus_emulator_main.cpp DEPS lamina_sim)
