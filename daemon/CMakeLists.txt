@@ -6,8 +6,11 @@ lamina_add_library(lamina_daemon
     config.cpp
     crc32.cpp
     journal.cpp
+    level_assembly.cpp
     logging.cpp
     plane_frame.cpp
+    planner.cpp
+    stylus_compensation.cpp
   DEPS
     lamina_reconstruct
     lamina_drivers

@@ -117,7 +117,7 @@ struct ScanConfig {
   bool adaptive = true;
   int max_refine_depth = 3;
   double gap_factor = 3.0;              ///< a gap longer than gap_factor * point_spacing splits a contour
-  double outlier_distance = 0;          ///< mm; 0 = 4 * point_spacing
+  double outlier_distance = 0;          ///< mm off the line of its neighbours = spike; 0 = 1.5 * point_spacing
   bool curvature_spacing = false;       ///< shorten steps where the contour bends
 };
 

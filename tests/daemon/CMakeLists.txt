@@ -4,7 +4,10 @@ lamina_add_test_binary(daemon
     config_test.cpp
     crc32_test.cpp
     journal_test.cpp
+    level_assembly_test.cpp
     logging_test.cpp
     plane_frame_test.cpp
+    planner_test.cpp
+    stylus_compensation_test.cpp
   DEPS lamina_daemon
 )

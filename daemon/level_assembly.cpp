@@ -1,0 +1,281 @@
+#include "daemon/level_assembly.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <numeric>
+#include <unordered_map>
+
+#include "reconstruct/geometry.hpp"
+
+namespace lamina::daemon {
+
+using reconstruct::Point2;
+
+namespace {
+
+double distance(const Point2& a, const Point2& b) { return std::hypot(a.x - b.x, a.y - b.y); }
+
+double distance_to_segment(const Point2& p, const Point2& a, const Point2& b) {
+  const double dx = b.x - a.x, dy = b.y - a.y;
+  const double len2 = dx * dx + dy * dy;
+  double t = len2 > 0 ? ((p.x - a.x) * dx + (p.y - a.y) * dy) / len2 : 0;
+  t = std::clamp(t, 0.0, 1.0);
+  return distance(p, {a.x + t * dx, a.y + t * dy});
+}
+
+/// Uniform grid over the plane for neighbour queries within one cell size.
+class Grid {
+public:
+  Grid(const std::vector<Point2>& points, double cell) : points_(points), cell_(cell) {}
+  void insert(std::uint32_t i) { cells_[key(points_[i])].push_back(i); }
+  void remove(std::uint32_t i) {
+    auto& cell = cells_[key(points_[i])];
+    cell.erase(std::find(cell.begin(), cell.end(), i));
+  }
+  /// The nearest inserted point within `radius` (<= cell size) of p, or -1.
+  std::int64_t nearest(const Point2& p, double radius) const {
+    std::int64_t best = -1;
+    double best_d = radius;
+    const std::int64_t cx = coord(p.x), cy = coord(p.y);
+    for (std::int64_t dx = -1; dx <= 1; ++dx)
+      for (std::int64_t dy = -1; dy <= 1; ++dy) {
+        const auto it = cells_.find(pack(cx + dx, cy + dy));
+        if (it == cells_.end()) continue;
+        for (std::uint32_t j : it->second) {
+          const double d = distance(p, points_[j]);
+          if (d <= best_d && (best < 0 || d < best_d || j < best)) best_d = d, best = j;
+        }
+      }
+    return best;
+  }
+
+private:
+  std::int64_t coord(double v) const { return static_cast<std::int64_t>(std::floor(v / cell_)); }
+  static std::uint64_t pack(std::int64_t x, std::int64_t y) {
+    return (static_cast<std::uint64_t>(x) << 32) ^ (static_cast<std::uint64_t>(y) & 0xFFFFFFFFu);
+  }
+  std::uint64_t key(const Point2& p) const { return pack(coord(p.x), coord(p.y)); }
+  const std::vector<Point2>& points_;
+  double cell_;
+  std::unordered_map<std::uint64_t, std::vector<std::uint32_t>> cells_;
+};
+
+using Chain = std::vector<std::uint32_t>;
+
+/// Greedy nearest-neighbour chains over unordered points.
+std::vector<Chain> chain_unordered(const std::vector<Point2>& points, double gap) {
+  Grid grid(points, gap);
+  for (std::uint32_t i = 0; i < points.size(); ++i) grid.insert(i);
+  std::vector<std::uint32_t> order(points.size());
+  std::iota(order.begin(), order.end(), 0u);
+  std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
+    return points[a].x != points[b].x ? points[a].x < points[b].x : points[a].y < points[b].y;
+  });
+  std::vector<bool> used(points.size(), false);
+  std::vector<Chain> chains;
+  for (std::uint32_t start : order) {
+    if (used[start]) continue;
+    Chain chain{start};
+    used[start] = true;
+    grid.remove(start);
+    for (int side = 0; side < 2; ++side) {
+      while (true) {
+        const std::int64_t next = grid.nearest(points[chain.back()], gap);
+        if (next < 0) break;
+        chain.push_back(static_cast<std::uint32_t>(next));
+        used[next] = true;
+        grid.remove(static_cast<std::uint32_t>(next));
+      }
+      std::reverse(chain.begin(), chain.end());  // then grow from the other end
+    }
+    chains.push_back(std::move(chain));
+  }
+  return chains;
+}
+
+/// Splits points in probing order at every step longer than gap.
+std::vector<Chain> chain_ordered(const std::vector<Point2>& points, double gap) {
+  std::vector<Chain> chains;
+  for (std::uint32_t i = 0; i < points.size(); ++i) {
+    if (chains.empty() || distance(points[chains.back().back()], points[i]) > gap) chains.emplace_back();
+    chains.back().push_back(i);
+  }
+  return chains;
+}
+
+/// Joins chains end to end or closes them, cheapest first; a chain whose ends
+/// are within `gap` closes at once. Returns the closed chains; `left` gets
+/// the fragments too short to close.
+std::vector<Chain> close_chains(std::vector<Chain> open, const std::vector<Point2>& p, double gap,
+                                std::size_t min_points, std::vector<Chain>& left) {
+  std::vector<Chain> closed;
+  auto ends_distance = [&](const Chain& c) { return distance(p[c.front()], p[c.back()]); };
+  for (auto it = open.begin(); it != open.end();) {
+    if (it->size() >= min_points && ends_distance(*it) <= gap) {
+      closed.push_back(std::move(*it));
+      it = open.erase(it);
+    } else {
+      ++it;
+    }
+  }
+  // Short fragments would only make spurious joins: fold them in later.
+  for (auto it = open.begin(); it != open.end();) {
+    if (it->size() < min_points && open.size() > 64) {
+      left.push_back(std::move(*it));
+      it = open.erase(it);
+    } else {
+      ++it;
+    }
+  }
+  while (!open.empty()) {
+    double best = std::numeric_limits<double>::infinity();
+    std::size_t a = 0, b = 0;
+    int how = -1;  // 0 close a; 1..4 join a with b (end combination)
+    for (std::size_t i = 0; i < open.size(); ++i) {
+      if (open[i].size() >= min_points && ends_distance(open[i]) < best) best = ends_distance(open[i]), a = i, how = 0;
+      for (std::size_t j = i + 1; j < open.size(); ++j) {
+        const double d[4] = {distance(p[open[i].back()], p[open[j].front()]),
+                             distance(p[open[i].back()], p[open[j].back()]),
+                             distance(p[open[i].front()], p[open[j].front()]),
+                             distance(p[open[i].front()], p[open[j].back()])};
+        for (int k = 0; k < 4; ++k)
+          if (d[k] < best) best = d[k], a = i, b = j, how = k + 1;
+      }
+    }
+    if (how < 0) break;  // only short fragments without partners remain
+    if (how == 0) {
+      closed.push_back(std::move(open[a]));
+      open.erase(open.begin() + static_cast<std::ptrdiff_t>(a));
+      continue;
+    }
+    Chain& first = open[a];
+    Chain second = std::move(open[b]);
+    if (how == 2 || how == 4) std::reverse(second.begin(), second.end());
+    if (how <= 2) {
+      first.insert(first.end(), second.begin(), second.end());
+    } else {
+      std::reverse(first.begin(), first.end());
+      first.insert(first.end(), second.begin(), second.end());
+    }
+    open.erase(open.begin() + static_cast<std::ptrdiff_t>(b));
+  }
+  for (auto& c : open) left.push_back(std::move(c));
+  return closed;
+}
+
+}  // namespace
+
+reconstruct::RawLevel AssembledLevel::raw() const {
+  reconstruct::RawLevel level;
+  level.z = z;
+  for (const auto& c : contours) level.contours.push_back({c.points, 0});
+  return level;
+}
+
+AssembledLevel assemble_level(const std::vector<LevelHit>& hits, double z, const PlaneFrame& frame,
+                              const AssemblyOptions& options) {
+  AssembledLevel out;
+  out.z = z;
+  out.hits = hits.size();
+  const double spacing = options.point_spacing > 0 ? options.point_spacing : 1.0;
+  const double gap = std::max(options.gap_factor, 1.0) * spacing;
+  const double spike = options.outlier_distance > 0 ? options.outlier_distance : 1.5 * spacing;
+  const std::size_t min_points = std::max<std::size_t>(options.min_points, 3);
+
+  // Project, drop non-finite hits, merge duplicates.
+  std::vector<Point2> points;
+  std::vector<Point2> toward;
+  points.reserve(hits.size());
+  toward.reserve(hits.size());
+  {
+    std::vector<Point2> all;
+    all.reserve(hits.size());
+    for (const auto& h : hits) all.push_back(frame.to_plane(h.position));
+    Grid grid(points, gap);
+    const double duplicate = 0.01 * spacing;
+    for (std::size_t i = 0; i < hits.size(); ++i) {
+      const Point2 q = all[i];
+      if (!std::isfinite(q.x) || !std::isfinite(q.y)) {
+        ++out.outliers;
+        continue;
+      }
+      if (grid.nearest(q, duplicate) >= 0) {
+        ++out.duplicates;
+        continue;
+      }
+      const Point2 d = frame.to_plane(hits[i].direction);
+      const double len = std::hypot(d.x, d.y);
+      points.push_back(q);
+      toward.push_back(len > 1e-9 && std::isfinite(len) ? Point2{d.x / len, d.y / len} : Point2{});
+      grid.insert(static_cast<std::uint32_t>(points.size() - 1));
+    }
+  }
+
+  std::vector<Chain> chains = options.ordered ? chain_ordered(points, gap) : chain_unordered(points, gap);
+  std::vector<Chain> left;
+  std::vector<Chain> closed = close_chains(std::move(chains), points, gap, min_points, left);
+
+  // Fold stragglers into the nearest edge of a contour, or call them outliers.
+  for (const Chain& fragment : left)
+    for (std::uint32_t i : fragment) {
+      double best = gap;
+      std::size_t best_chain = 0, best_edge = 0;
+      bool found = false;
+      for (std::size_t c = 0; c < closed.size(); ++c)
+        for (std::size_t e = 0; e < closed[c].size(); ++e) {
+          const double d = distance_to_segment(points[i], points[closed[c][e]],
+                                               points[closed[c][(e + 1) % closed[c].size()]]);
+          if (d < best) best = d, best_chain = c, best_edge = e, found = true;
+        }
+      if (!found) {
+        ++out.outliers;
+        continue;
+      }
+      auto& chain = closed[best_chain];
+      chain.insert(chain.begin() + static_cast<std::ptrdiff_t>(best_edge + 1), i);
+    }
+
+  for (Chain& chain : closed) {
+    // Spikes: a hit far off the line of its two neighbours.
+    for (bool removed = true; removed && chain.size() >= min_points;) {
+      removed = false;
+      for (std::size_t k = 0; k < chain.size() && chain.size() >= min_points; ++k) {
+        const Point2& prev = points[chain[(k + chain.size() - 1) % chain.size()]];
+        const Point2& next = points[chain[(k + 1) % chain.size()]];
+        if (distance_to_segment(points[chain[k]], prev, next) > spike) {
+          chain.erase(chain.begin() + static_cast<std::ptrdiff_t>(k));
+          ++out.outliers;
+          removed = true;
+        }
+      }
+    }
+    if (chain.size() < min_points) {
+      out.outliers += chain.size();
+      continue;
+    }
+    AssembledContour contour;
+    for (std::uint32_t i : chain) contour.points.push_back(points[i]), contour.toward_material.push_back(toward[i]);
+    const double area = std::fabs(reconstruct::signed_area(contour.points));
+    const double length = reconstruct::perimeter(contour.points);
+    if (area <= 1e-6 * length * length + 1e-12) {
+      out.warnings.push_back("dropped " + std::to_string(chain.size()) + " collinear hits (no area)");
+      out.outliers += chain.size();
+      continue;
+    }
+    for (std::size_t k = 0; k < contour.points.size(); ++k)
+      contour.largest_gap =
+          std::max(contour.largest_gap, distance(contour.points[k], contour.points[(k + 1) % contour.points.size()]));
+    if (contour.largest_gap > gap) {
+      ++out.gaps;
+      out.warnings.push_back("contour of " + std::to_string(contour.points.size()) + " hits closed across a gap of " +
+                             std::to_string(contour.largest_gap) + " mm");
+    }
+    out.contours.push_back(std::move(contour));
+  }
+  if (out.outliers > 0) out.warnings.push_back(std::to_string(out.outliers) + " hits rejected as outliers");
+  return out;
+}
+
+}  // namespace lamina::daemon

@@ -1,0 +1,183 @@
+#include "daemon/level_assembly.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "reconstruct/geometry.hpp"
+
+namespace lamina::daemon {
+namespace {
+
+using reconstruct::Point2;
+const PlaneFrame k_flat{};
+
+/// Ball centres on a circle at z, `count` of them, probed toward the centre (or away for a hole).
+std::vector<LevelHit> circle(double cx, double cy, double radius, int count, double z, bool hole = false) {
+  std::vector<LevelHit> hits;
+  for (int i = 0; i < count; ++i) {
+    const double a = 2 * std::numbers::pi * i / count;
+    const Vec3 out{std::cos(a), std::sin(a), 0};
+    hits.push_back({{cx + radius * out.x, cy + radius * out.y, z},
+                    hole ? out : Vec3{-out.x, -out.y, 0}});
+  }
+  return hits;
+}
+
+AssemblyOptions spacing(double s, bool ordered = false) {
+  AssemblyOptions o;
+  o.point_spacing = s;
+  o.ordered = ordered;
+  return o;
+}
+
+double longest_edge(const std::vector<Point2>& p) {
+  double longest = 0;
+  for (std::size_t i = 0; i < p.size(); ++i)
+    longest = std::max(longest, std::hypot(p[(i + 1) % p.size()].x - p[i].x, p[(i + 1) % p.size()].y - p[i].y));
+  return longest;
+}
+
+TEST(LevelAssembly, OrderedHitsOfACircleMakeOneContourInTheirOrder) {
+  const auto hits = circle(150, 150, 30, 94, 10);  // ~2 mm apart
+  const auto level = assemble_level(hits, 10, k_flat, spacing(2, true));
+  ASSERT_EQ(level.contours.size(), 1u);
+  ASSERT_EQ(level.contours[0].points.size(), hits.size());
+  for (std::size_t i = 0; i < hits.size(); ++i) {
+    EXPECT_DOUBLE_EQ(level.contours[0].points[i].x, hits[i].position.x);
+    EXPECT_DOUBLE_EQ(level.contours[0].points[i].y, hits[i].position.y);
+  }
+  EXPECT_EQ(level.outliers, 0u);
+  EXPECT_EQ(level.gaps, 0u);
+  EXPECT_EQ(level.raw().z, 10);
+}
+
+TEST(LevelAssembly, ShuffledHitsAreChainedIntoTheSameClosedContour) {
+  auto hits = circle(0, 0, 30, 94, 5);
+  std::mt19937 random(3);
+  std::shuffle(hits.begin(), hits.end(), random);
+  const auto level = assemble_level(hits, 5, k_flat, spacing(2));
+  ASSERT_EQ(level.contours.size(), 1u);
+  const auto& p = level.contours[0].points;
+  EXPECT_EQ(p.size(), hits.size());
+  EXPECT_LT(longest_edge(p), 2.1);  // every step joins neighbours on the circle
+  EXPECT_NEAR(std::fabs(reconstruct::signed_area(p)), std::numbers::pi * 900, 0.01 * std::numbers::pi * 900);
+}
+
+TEST(LevelAssembly, NoisyShuffledHitsStillMakeOneSimpleContour) {
+  auto hits = circle(0, 0, 30, 188, 5);  // 1 mm apart
+  std::mt19937 random(11);
+  std::normal_distribution<double> noise(0, 0.05);
+  for (auto& h : hits) h.position.x += noise(random), h.position.y += noise(random);
+  std::shuffle(hits.begin(), hits.end(), random);
+  const auto level = assemble_level(hits, 5, k_flat, spacing(1));
+  ASSERT_EQ(level.contours.size(), 1u);
+  EXPECT_GE(level.contours[0].points.size(), hits.size() - 2);
+  EXPECT_NEAR(reconstruct::perimeter(level.contours[0].points), 2 * std::numbers::pi * 30, 3.0);
+}
+
+TEST(LevelAssembly, SeparateBodiesAndHolesSplitIntoSeveralContours) {
+  auto hits = circle(0, 0, 30, 94, 0);
+  const auto hole = circle(0, 0, 15, 47, 0, true);
+  const auto other = circle(100, 0, 10, 31, 0);
+  hits.insert(hits.end(), hole.begin(), hole.end());
+  hits.insert(hits.end(), other.begin(), other.end());
+  std::mt19937 random(5);
+  std::shuffle(hits.begin(), hits.end(), random);
+  const auto level = assemble_level(hits, 0, k_flat, spacing(2));
+  ASSERT_EQ(level.contours.size(), 3u);
+  std::vector<std::size_t> sizes;
+  for (const auto& c : level.contours) sizes.push_back(c.points.size());
+  std::sort(sizes.begin(), sizes.end());
+  EXPECT_EQ(sizes, (std::vector<std::size_t>{31, 47, 94}));
+}
+
+TEST(LevelAssembly, ContourFollowOfTwoContoursInSequenceSplitsAtTheJump) {
+  auto hits = circle(0, 0, 20, 63, 0);
+  const auto second = circle(60, 0, 20, 63, 0);
+  hits.insert(hits.end(), second.begin(), second.end());
+  const auto level = assemble_level(hits, 0, k_flat, spacing(2, true));
+  ASSERT_EQ(level.contours.size(), 2u);
+  EXPECT_EQ(level.contours[0].points.size(), 63u);
+  EXPECT_EQ(level.contours[1].points.size(), 63u);
+}
+
+TEST(LevelAssembly, IsolatedHitsAndSpikesAreRejected) {
+  auto hits = circle(0, 0, 30, 94, 0);
+  hits.push_back({{80, 80, 0}, {}});                          // a false touch far away
+  hits.insert(hits.begin() + 40, LevelHit{{hits[40].position.x * 0.85, hits[40].position.y * 0.85, 0}, {}});  // 4.5 mm spike
+  const auto level = assemble_level(hits, 0, k_flat, spacing(2, true));
+  ASSERT_EQ(level.contours.size(), 1u);
+  EXPECT_EQ(level.contours[0].points.size(), 94u);
+  EXPECT_EQ(level.outliers, 2u);
+}
+
+TEST(LevelAssembly, AGapFromMissedTouchesIsClosedAndReported) {
+  auto hits = circle(0, 0, 30, 94, 0);
+  hits.erase(hits.begin() + 10, hits.begin() + 14);  // ~10 mm without hits
+  std::mt19937 random(8);
+  std::shuffle(hits.begin(), hits.end(), random);
+  const auto level = assemble_level(hits, 0, k_flat, spacing(2));
+  ASSERT_EQ(level.contours.size(), 1u);
+  EXPECT_EQ(level.contours[0].points.size(), 90u);
+  EXPECT_EQ(level.gaps, 1u);
+  EXPECT_NEAR(level.contours[0].largest_gap, 2 * 30 * std::sin(5 * std::numbers::pi / 94), 1e-9);  // the chord over 4 missing hits
+  EXPECT_FALSE(level.warnings.empty());
+}
+
+TEST(LevelAssembly, DuplicatesAreMerged) {
+  auto hits = circle(0, 0, 30, 94, 0);
+  hits.push_back(hits[7]);
+  hits.push_back(hits[7]);
+  const auto level = assemble_level(hits, 0, k_flat, spacing(2));
+  ASSERT_EQ(level.contours.size(), 1u);
+  EXPECT_EQ(level.contours[0].points.size(), 94u);
+  EXPECT_EQ(level.duplicates, 2u);
+}
+
+TEST(LevelAssembly, DegenerateInputsGiveNoContourAndNoCrash) {
+  EXPECT_TRUE(assemble_level({}, 0, k_flat, spacing(2)).contours.empty());
+  const auto one = assemble_level({{{1, 2, 0}, {}}}, 0, k_flat, spacing(2));  // a point
+  EXPECT_TRUE(one.contours.empty());
+  EXPECT_EQ(one.outliers, 1u);
+  std::vector<LevelHit> line;
+  for (int i = 0; i < 10; ++i) line.push_back({{double(i), 0, 0}, {}});   // collinear
+  const auto flat = assemble_level(line, 0, k_flat, spacing(1));
+  EXPECT_TRUE(flat.contours.empty());
+  EXPECT_EQ(flat.outliers, 10u);
+  const auto same = assemble_level({{{1, 1, 0}, {}}, {{1, 1, 0}, {}}, {{1, 1, 0}, {}}}, 0, k_flat, spacing(1));
+  EXPECT_TRUE(same.contours.empty());
+  const auto nan = assemble_level({{{NAN, 1, 0}, {}}}, 0, k_flat, spacing(1));
+  EXPECT_EQ(nan.outliers, 1u);
+}
+
+TEST(LevelAssembly, ASliverIsKept) {
+  std::vector<LevelHit> hits;  // 40 x 0.5 mm, hits 1 mm apart
+  for (int i = 0; i <= 40; ++i) hits.push_back({{double(i), 0, 0}, {}});
+  for (int i = 40; i >= 0; --i) hits.push_back({{double(i), 0.5, 0}, {}});
+  const auto level = assemble_level(hits, 0, k_flat, spacing(1, true));
+  ASSERT_EQ(level.contours.size(), 1u);
+  EXPECT_NEAR(std::fabs(reconstruct::signed_area(level.contours[0].points)), 20, 1e-9);
+}
+
+TEST(LevelAssembly, TiltedLevelPlaneUsesThePlaneFrame) {
+  const auto frame = make_plane_frame({1, 0, 1});
+  ASSERT_TRUE(frame);
+  std::vector<LevelHit> hits;
+  for (const auto& h : circle(0, 0, 20, 63, 0)) {
+    // circle in plane coordinates on level c = 7
+    const Vec3 p = frame->to_machine({h.position.x, h.position.y}, 7);
+    hits.push_back({p, {}});
+  }
+  const auto level = assemble_level(hits, 7, *frame, spacing(2, true));
+  ASSERT_EQ(level.contours.size(), 1u);
+  EXPECT_NEAR(level.contours[0].points[0].x, 20, 1e-9);
+  EXPECT_NEAR(level.contours[0].points[0].y, 0, 1e-9);
+  EXPECT_EQ(level.raw().z, 7);
+}
+
+}  // namespace
+}  // namespace lamina::daemon
