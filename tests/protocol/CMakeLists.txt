@@ -18,5 +18,6 @@ lamina_add_test_binary(protocol
     plan_validation_test.cpp
     router_test.cpp
     server_test.cpp
+    client_test.cpp
   DEPS lamina_protocol_fake
 )

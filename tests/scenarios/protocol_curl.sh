@@ -99,6 +99,10 @@ expect 400 POST /scan "${O[@]}" -d '{"z_min": 5, "z_max": 2}'
 [ "$(json_field "['field']")" = z_max ] || fail "z_max < z_min: the 400 does not name z_max"
 expect 400 POST /scan "${O[@]}" -d '{"spacnig": 2}'
 [ "$(json_field "['field']")" = spacnig ] || fail "unknown field not named"
+# Over 1 KiB: curl sends Expect: 100-continue and waits for the server's go-ahead.
+printf '{"z_max": "high"%2000s}' "" > "$work/padded.json"
+expect 400 POST /scan "${O[@]}" --data-binary @"$work/padded.json" -H "Content-Type: application/json"
+[ "$(json_field "['field']")" = z_max ] || fail "padded body: the 400 does not name z_max"
 
 # --- events: a watcher collects a live scan, then reconnects with since ---
 cat > "$work/events.py" <<'PYEOF'
@@ -147,13 +151,12 @@ watcher=$!
 watch_pid=$!
 sleep 0.3
 expect 202 POST /scan "${O[@]}" -d '{"levels": 8, "z_min": 1, "z_max": 15}' -H "Content-Type: application/json"
+expect 200 POST /scan/pause "${O[@]}"   # at once: the checks below need a scan in progress
 expect 409 POST /scan "${O[@]}"
 [ "$(json_field "['error']")" = conflict ] || fail "second scan: not a conflict error"
 expect 409 POST /machine/home "${O[@]}"
-expect 400 POST /scan/pause "${O[@]}" -d '{"now": 1}'
-expect 200 POST /scan/pause "${O[@]}"
+expect 400 POST /scan/resume "${O[@]}" -d '{"now": 1}'
 expect 409 POST /scan/pause "${O[@]}"
-sleep 0.3
 expect 200 POST /scan/resume "${O[@]}"
 wait $watcher || fail "the first websocket watcher failed: $(cat "$work/first")"
 last=$(cat "$work/first")
@@ -184,9 +187,16 @@ grep -q "state: *done" "$work/out" || fail "laminactl status does not show done"
 "$ctl" abort >/dev/null 2>&1; rc=$?; [ $rc -eq 6 ] || fail "viewer abort: exit $rc, expected 6"
 LAMINA_TOKEN=$operator "$ctl" abort >/dev/null 2>&1; rc=$?; [ $rc -eq 3 ] || fail "abort with no scan: exit $rc, expected 3"
 LAMINA_TOKEN=$operator "$ctl" scan start --config /nonexistent.json >/dev/null 2>&1; rc=$?; [ $rc -eq 1 ] || fail "missing plan file: exit $rc, expected 1"
-echo '{"levels": 3}' > "$work/plan.json"
+echo '{"levels": 50}' > "$work/plan.json"
 LAMINA_TOKEN=$operator "$ctl" scan start --config "$work/plan.json" >/dev/null 2>&1 || fail "scan start --config failed"
 LAMINA_TOKEN=$operator "$ctl" scan start >/dev/null 2>&1; rc=$?; [ $rc -eq 3 ] || fail "scan start during a scan: exit $rc, expected 3"
+"$ctl" watch >"$work/watch2.out" 2>&1 &
+watch_pid=$!
+sleep 1
+LAMINA_TOKEN=$operator "$ctl" abort >/dev/null 2>&1 || fail "operator abort failed"
+wait $watch_pid; rc=$?
+[ $rc -eq 7 ] || fail "watch of an aborted scan: exit $rc, expected 7: $(cat "$work/watch2.out")"
+grep -q "state: aborted" "$work/watch2.out" || fail "watch did not show the abort"
 LAMINA_TOKEN=wrong "$ctl" status >/dev/null 2>&1; rc=$?; [ $rc -eq 6 ] || fail "wrong token: exit $rc, expected 6"
 "$ctl" --url http://127.0.0.1:1 status >/dev/null 2>&1; rc=$?; [ $rc -eq 4 ] || fail "unreachable: exit $rc, expected 4"
 "$ctl" mesh >/dev/null 2>&1; rc=$?; [ $rc -eq 2 ] || fail "mesh without -o: exit $rc, expected 2"
