@@ -1,13 +1,17 @@
 # lamina_drivers: the Device interface and the GRBL, Modbus and arm drivers.
 lamina_add_library(lamina_drivers
   SOURCES
+    arm_device.cpp
     arm_parser.cpp
     device.cpp
     envelope.cpp
+    envelope_guard.cpp
     errors.cpp
+    grbl_device.cpp
     grbl_parser.cpp
     modbus_device.cpp
     modbus_map.cpp
+    serial_line.cpp
   DEPS
     lamina::boost
     PkgConfig::MODBUS

@@ -2,7 +2,9 @@
 # a pty / TCP, and the in-process SimDevice. CGAL only PRIVATE.
 lamina_add_library(lamina_sim
   SOURCES
+    arm_emulator.cpp
     fault_spec.cpp
+    grbl_emulator.cpp
     machine.cpp
     modbus_emulator.cpp
     part.cpp

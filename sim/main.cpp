@@ -1,10 +1,30 @@
 // lamina-sim: emulates a CMM or arm probing a part (DESIGN.md section 4.1).
+// main only parses the command line, builds the part and the machine, and
+// hands them to the emulator of the chosen protocol until SIGINT / SIGTERM.
 
+#include <atomic>
+#include <cmath>
+#include <csignal>
 #include <cstdio>
+#include <cstdlib>
+#include <exception>
+#include <optional>
+#include <stdexcept>
 #include <string>
 #include <string_view>
+#include <tuple>
+#include <vector>
+
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
 
 #include "lamina/version.hpp"
+#include "sim/arm_emulator.hpp"
+#include "sim/fault_spec.hpp"
+#include "sim/grbl_emulator.hpp"
+#include "sim/machine.hpp"
+#include "sim/modbus_emulator.hpp"
+#include "sim/part.hpp"
 #include "sim/part_spec.hpp"
 
 namespace {
@@ -13,40 +33,249 @@ constexpr const char* k_usage =
     "usage: lamina-sim --object MESH [--scale S] [--place X,Y,Z]\n"
     "                  --protocol grbl|modbus-tcp|modbus-rtu|arm (--pty LINK | --listen HOST:PORT)\n"
     "                  [--stylus-radius R] [--noise SIGMA] [--seed N] [--fault SPEC]\n"
-    "                  [--time-scale K] [--trace-levels FROM:TO:STEP]\n"
+    "                  [--time-scale K] [--trace-levels FROM:TO:STEP] [--allow-open] [--shaft-check]\n"
+    "                  [--envelope X0,Y0,Z0,X1,Y1,Z1] [--log-level LEVEL]\n"
     "\n"
     "Emulates a machine probing the part MESH (an OFF/PLY/STL/OBJ file, or a primitive:\n"
     "sphere:R, box:X,Y,Z, cylinder:R,H, torus:R,r, double-torus:R,r; mm).\n"
+    "Prints one line \"lamina-sim: serving PROTOCOL on ENDPOINT\" on stdout when ready,\n"
+    "then serves until SIGINT or SIGTERM.\n"
     "\n"
-    "  --help      show this text\n"
-    "  --version   show the version\n";
+    "  --object MESH          the part (required)\n"
+    "  --scale S              scale the part by S (default 1)\n"
+    "  --place X,Y,Z          put the part's bounding-box bottom centre here, mm (default 150,150,0)\n"
+    "  --protocol P           grbl (GRBL 1.1), modbus-tcp, modbus-rtu, arm (DESIGN.md 4.4-4.6)\n"
+    "  --pty LINK             serve on a pseudo-terminal; LINK becomes a symlink to it\n"
+    "  --listen HOST:PORT     serve on TCP (grbl, arm, modbus-tcp; default port 1502 for modbus-tcp)\n"
+    "  --stylus-radius R      stylus ball radius, mm (default 1)\n"
+    "  --noise SIGMA          Gaussian noise on each touch, mm one sigma (default 0)\n"
+    "  --seed N               seeds noise, faults and the arm operator (default 1)\n"
+    "  --fault SPEC           inject faults (below)\n"
+    "  --time-scale K         machine time runs K times faster than real time (default 1)\n"
+    "  --trace-levels F:T:S   arm: the operator traces the levels z = F, F+S, ... <= T, mm\n"
+    "  --allow-open           accept a mesh that does not bound a volume\n"
+    "  --shaft-check          refuse moves that drive the vertical stylus shaft into the part\n"
+    "  --envelope ...         machine travel, mm (default 0,0,0,300,300,200)\n"
+    "  --log-level LEVEL      trace|debug|info|warn|error|off, on stderr (default info)\n"
+    "  --help                 show this text\n"
+    "  --version              show the version\n"
+    "\n";
+
+std::atomic<bool> g_stop{false};
+
+extern "C" void on_signal(int) { g_stop = true; }
+
+struct UsageError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+double to_number(const std::string& option, const std::string& text) {
+  std::size_t used = 0;
+  double v = 0;
+  try {
+    v = std::stod(text, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used != text.size() || text.empty() || !std::isfinite(v))
+    throw UsageError(option + ": '" + text + "' is not a number");
+  return v;
+}
+
+std::vector<double> to_numbers(const std::string& option, const std::string& text, char separator, std::size_t count) {
+  std::vector<double> out;
+  std::size_t start = 0;
+  for (;;) {
+    const auto at = text.find(separator, start);
+    out.push_back(to_number(option, text.substr(start, at == std::string::npos ? std::string::npos : at - start)));
+    if (at == std::string::npos) break;
+    start = at + 1;
+  }
+  if (out.size() != count)
+    throw UsageError(option + ": expected " + std::to_string(count) + " numbers separated by '" + separator + "', got '" +
+                     text + "'");
+  return out;
+}
+
+struct CommandLine {
+  std::string object, protocol, pty, listen, fault_text, log_level = "info";
+  double scale = 1, stylus_radius = 1, noise = 0, time_scale = 1;
+  lamina::sim::Vec3 place{150, 150, 0};
+  std::uint64_t seed = 1;
+  std::optional<std::vector<double>> trace_levels;
+  std::vector<double> envelope{0, 0, 0, 300, 300, 200};
+  bool allow_open = false, shaft_check = false;
+};
+
+CommandLine parse(int argc, char** argv) {
+  CommandLine c;
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) throw UsageError(arg + " needs a value");
+      return argv[++i];
+    };
+    if (arg == "--object") c.object = value();
+    else if (arg == "--scale") {
+      c.scale = to_number(arg, value());
+      if (!(c.scale > 0)) throw UsageError("--scale must be positive");
+    } else if (arg == "--place") {
+      const auto v = to_numbers(arg, value(), ',', 3);
+      c.place = {v[0], v[1], v[2]};
+    } else if (arg == "--protocol") {
+      c.protocol = value();
+      if (c.protocol != "grbl" && c.protocol != "modbus-tcp" && c.protocol != "modbus-rtu" && c.protocol != "arm")
+        throw UsageError("--protocol: '" + c.protocol + "' is not one of grbl, modbus-tcp, modbus-rtu, arm");
+    } else if (arg == "--pty") c.pty = value();
+    else if (arg == "--listen") c.listen = value();
+    else if (arg == "--stylus-radius") {
+      c.stylus_radius = to_number(arg, value());
+      if (!(c.stylus_radius > 0)) throw UsageError("--stylus-radius must be positive");
+    } else if (arg == "--noise") {
+      c.noise = to_number(arg, value());
+      if (c.noise < 0) throw UsageError("--noise must not be negative");
+    } else if (arg == "--seed") {
+      const double s = to_number(arg, value());
+      if (s < 0 || s != std::floor(s)) throw UsageError("--seed must be a non-negative integer");
+      c.seed = static_cast<std::uint64_t>(s);
+    } else if (arg == "--fault") c.fault_text = value();
+    else if (arg == "--time-scale") {
+      c.time_scale = to_number(arg, value());
+      if (!(c.time_scale > 0)) throw UsageError("--time-scale must be positive");
+    } else if (arg == "--trace-levels") {
+      auto v = to_numbers(arg, value(), ':', 3);
+      if (!(v[2] > 0) || v[1] < v[0]) throw UsageError("--trace-levels: need FROM <= TO and STEP > 0");
+      c.trace_levels = v;
+    } else if (arg == "--envelope") {
+      c.envelope = to_numbers(arg, value(), ',', 6);
+      if (!(c.envelope[0] < c.envelope[3] && c.envelope[1] < c.envelope[4] && c.envelope[2] < c.envelope[5]))
+        throw UsageError("--envelope: each minimum must be below its maximum");
+    } else if (arg == "--allow-open") c.allow_open = true;
+    else if (arg == "--shaft-check") c.shaft_check = true;
+    else if (arg == "--log-level") c.log_level = value();
+    else throw UsageError("unknown option '" + arg + "' (try --help)");
+  }
+  if (c.object.empty()) throw UsageError("--object is required (try --help)");
+  if (c.protocol.empty()) throw UsageError("--protocol is required (try --help)");
+  if (c.pty.empty() == c.listen.empty()) throw UsageError("give exactly one of --pty LINK or --listen HOST:PORT");
+  if (c.protocol == "modbus-rtu" && c.pty.empty()) throw UsageError("--protocol modbus-rtu needs --pty LINK");
+  if (c.protocol == "modbus-tcp" && !c.pty.empty()) throw UsageError("--protocol modbus-tcp needs --listen HOST:PORT");
+  if (c.protocol == "arm" && !c.trace_levels) throw UsageError("--protocol arm needs --trace-levels FROM:TO:STEP");
+  return c;
+}
+
+std::pair<std::string, int> split_listen(const std::string& text, int default_port) {
+  const auto colon = text.rfind(':');
+  if (colon == std::string::npos) return {text, default_port};
+  const double port = to_number("--listen", text.substr(colon + 1));
+  if (port < 0 || port > 65535 || port != std::floor(port)) throw UsageError("--listen: bad port in '" + text + "'");
+  return {text.substr(0, colon), static_cast<int>(port)};
+}
+
+void announce(const std::string& protocol, const std::string& endpoint) {
+  std::printf("lamina-sim: serving %s on %s\n", protocol.c_str(), endpoint.c_str());
+  std::fflush(stdout);
+}
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string object;
+  using namespace lamina::sim;
   for (int i = 1; i < argc; ++i) {
     const std::string_view arg = argv[i];
     if (arg == "--help" || arg == "-h") {
       std::fputs(k_usage, stdout);
+      std::fputs(k_fault_spec_help, stdout);
       return 0;
     }
     if (arg == "--version") {
       std::printf("lamina-sim %s\n", lamina::k_version);
       return 0;
     }
-    if (arg == "--object" && i + 1 < argc) object = argv[++i];
   }
-  if (object.empty()) {
-    std::fprintf(stderr, "lamina-sim: --object is required (try --help)\n");
-    return 2;
-  }
+  CommandLine c;
+  FaultSpec faults;
   try {
-    (void)lamina::sim::parse_part_spec(object);
-  } catch (const lamina::sim::PartSpecError& e) {
+    c = parse(argc, argv);
+    faults = parse_fault_spec(c.fault_text);
+    (void)parse_part_spec(c.object);
+  } catch (const std::exception& e) {
     std::fprintf(stderr, "lamina-sim: %s\n", e.what());
     return 2;
   }
-  std::fprintf(stderr, "lamina-sim: the machine emulators are not implemented yet\n");
-  return 3;
+
+  auto log = spdlog::stderr_color_mt("lamina-sim");
+  log->set_level(spdlog::level::from_str(c.log_level));
+
+  std::shared_ptr<const Part> part;
+  try {
+    PartOptions po;
+    po.scale = c.scale;
+    po.place = c.place;
+    po.allow_open = c.allow_open;
+    po.logger = log;
+    part = Part::load(c.object, po);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "lamina-sim: %s\n", e.what());
+    return 2;
+  }
+
+  MachineOptions mo;
+  mo.envelope = {{c.envelope[0], c.envelope[1], c.envelope[2]}, {c.envelope[3], c.envelope[4], c.envelope[5]}};
+  mo.home_position = {c.envelope[0], c.envelope[1], c.envelope[5]};
+  mo.stylus_radius_mm = c.stylus_radius;
+  mo.noise_sigma_mm = c.noise;
+  mo.seed = c.seed;
+  mo.check_shaft = c.shaft_check;
+  mo.missed_touch_probability = faults.miss_probability;
+  mo.false_touch_probability = faults.false_touch_probability;
+  mo.require_homing = false;  // each protocol enforces its own homing lock (GRBL: $H or $X)
+  Machine machine(part, mo);
+
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+
+  lamina::drivers::Result<void> result;
+  try {
+    if (c.protocol == "grbl") {
+      GrblEmulatorOptions o;
+      o.pty_link = c.pty;
+      if (c.pty.empty()) std::tie(o.host, o.port) = split_listen(c.listen, 0);
+      o.faults = faults;
+      o.time_scale = c.time_scale;
+      o.seed = c.seed;
+      o.on_ready = [&](const std::string& endpoint) { announce("grbl", endpoint); };
+      result = run_grbl_emulator(machine, o, log, g_stop);
+    } else if (c.protocol == "arm") {
+      ArmEmulatorOptions o;
+      o.pty_link = c.pty;
+      if (c.pty.empty()) std::tie(o.host, o.port) = split_listen(c.listen, 0);
+      o.from_z_mm = (*c.trace_levels)[0];
+      o.to_z_mm = (*c.trace_levels)[1];
+      o.step_z_mm = (*c.trace_levels)[2];
+      o.faults = faults;
+      o.time_scale = c.time_scale;
+      o.seed = c.seed;
+      o.on_ready = [&](const std::string& endpoint) { announce("arm", endpoint); };
+      result = run_arm_emulator(machine, o, log, g_stop);
+    } else {
+      ModbusEmulatorOptions o;
+      o.transport = c.protocol == "modbus-tcp" ? ModbusTransport::tcp : ModbusTransport::rtu;
+      if (o.transport == ModbusTransport::tcp) std::tie(o.host, o.port) = split_listen(c.listen, 1502);
+      o.pty_link = c.pty;
+      o.faults = faults;
+      o.time_scale = c.time_scale;
+      o.seed = c.seed;
+      o.on_ready = [&](const std::string& endpoint) { announce(c.protocol, endpoint); };
+      result = run_modbus_emulator(machine, o, log, g_stop);
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "lamina-sim: %s\n", e.what());
+    return 2;
+  }
+  if (!result) {
+    std::fprintf(stderr, "lamina-sim: %s\n", result.error().message.c_str());
+    return 1;
+  }
+  return 0;
 }

@@ -1,0 +1,391 @@
+#include "sim/arm_emulator.hpp"
+
+#include <boost/asio.hpp>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <random>
+#include <spdlog/spdlog.h>
+
+#include "drivers/errors.hpp"
+#include "sim/part.hpp"
+
+namespace lamina::sim {
+
+namespace asio = boost::asio;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+Vec3 lerp(const Vec3& a, const Vec3& b, double t) { return {a.x + (b.x - a.x) * t, a.y + (b.y - a.y) * t, a.z + (b.z - a.z) * t}; }
+double length(const Vec3& a, const Vec3& b) { return std::hypot(a.x - b.x, a.y - b.y, a.z - b.z); }
+
+/// A loop of stylus-ball centres the operator follows, with its arc length.
+struct Path {
+  std::vector<Vec3> points;     ///< closed: last == first
+  std::vector<double> arc;      ///< cumulative length at each point
+  double total() const { return arc.empty() ? 0 : arc.back(); }
+  Vec3 at(double s) const {
+    if (points.size() == 1) return points[0];
+    const auto it = std::upper_bound(arc.begin(), arc.end(), s);
+    if (it == arc.end()) return points.back();
+    const auto i = static_cast<std::size_t>(it - arc.begin());
+    if (i == 0) return points[0];
+    const double span = arc[i] - arc[i - 1];
+    return lerp(points[i - 1], points[i], span > 0 ? (s - arc[i - 1]) / span : 0);
+  }
+};
+
+struct Level {
+  double z = 0;
+  std::vector<Path> paths;
+};
+
+/// Chains the mesh's section by z into loops; also yields each point's
+/// in-plane outward normal (from the triangles' orientation).
+std::vector<std::vector<std::pair<Vec3, Vec3>>> slice(const TriangleMesh& mesh, double z) {
+  // Nudge a plane through a vertex so every crossing is proper.
+  for (int attempt = 0; attempt < 8; ++attempt) {
+    bool on_vertex = false;
+    for (const auto& v : mesh.vertices)
+      if (std::abs(v.z - z) < 1e-9) {
+        on_vertex = true;
+        break;
+      }
+    if (!on_vertex) break;
+    z += 1e-7;
+  }
+  using Key = std::pair<std::uint32_t, std::uint32_t>;
+  struct Node {
+    Vec3 point;
+    Vec3 normal;
+    std::vector<Key> next;
+  };
+  std::map<Key, Node> nodes;
+  auto key = [](std::uint32_t a, std::uint32_t b) { return a < b ? Key{a, b} : Key{b, a}; };
+  for (const auto& t : mesh.triangles) {
+    const Vec3& a = mesh.vertices[t[0]];
+    const Vec3& b = mesh.vertices[t[1]];
+    const Vec3& c = mesh.vertices[t[2]];
+    Key crossing[2];
+    int found = 0;
+    for (int e = 0; e < 3 && found < 2; ++e) {
+      const auto i = t[static_cast<std::size_t>(e)], j = t[static_cast<std::size_t>((e + 1) % 3)];
+      const Vec3& p = mesh.vertices[i];
+      const Vec3& q = mesh.vertices[j];
+      if ((p.z < z) == (q.z < z)) continue;
+      const Key k = key(i, j);
+      auto& node = nodes[k];
+      node.point = lerp(p, q, (z - p.z) / (q.z - p.z));
+      crossing[found++] = k;
+    }
+    if (found != 2) continue;
+    const Vec3 u{b.x - a.x, b.y - a.y, b.z - a.z}, v{c.x - a.x, c.y - a.y, c.z - a.z};
+    Vec3 n{u.y * v.z - u.z * v.y, u.z * v.x - u.x * v.z, 0};
+    const double l = std::hypot(n.x, n.y);
+    if (l > 0) n = {n.x / l, n.y / l, 0};
+    for (const Key& k : crossing) {
+      auto& node = nodes[k];
+      node.normal = {node.normal.x + n.x, node.normal.y + n.y, 0};
+    }
+    nodes[crossing[0]].next.push_back(crossing[1]);
+    nodes[crossing[1]].next.push_back(crossing[0]);
+  }
+  std::vector<std::vector<std::pair<Vec3, Vec3>>> loops;
+  std::map<Key, bool> visited;
+  for (const auto& [start, unused] : nodes) {
+    if (visited[start]) continue;
+    std::vector<std::pair<Vec3, Vec3>> loop;
+    Key previous = start, current = start;
+    for (;;) {
+      visited[current] = true;
+      const auto& node = nodes[current];
+      const double l = std::hypot(node.normal.x, node.normal.y);
+      loop.emplace_back(node.point, l > 0 ? Vec3{node.normal.x / l, node.normal.y / l, 0} : Vec3{});
+      std::optional<Key> step;
+      for (const Key& k : node.next)
+        if (k != previous && !visited[k]) {
+          step = k;
+          break;
+        }
+      if (!step) break;
+      previous = current;
+      current = *step;
+    }
+    if (loop.size() >= 3) loops.push_back(std::move(loop));
+  }
+  return loops;
+}
+
+}  // namespace
+
+std::vector<std::vector<Vec3>> section_contours(const Machine& machine, double z_mm) {
+  std::vector<std::vector<Vec3>> out;
+  if (!machine.part()) return out;
+  for (auto& loop : slice(machine.part()->mesh(), z_mm)) {
+    std::vector<Vec3> points;
+    for (auto& [p, n] : loop) points.push_back({p.x, p.y, z_mm});
+    out.push_back(std::move(points));
+  }
+  return out;
+}
+
+namespace {
+
+/// The ball centre the operator holds against the surface near section point p.
+Vec3 ball_centre(const Part& part, const Vec3& p, const Vec3& outward, double radius) {
+  double d = radius;
+  Vec3 c = p;
+  for (int i = 0; i < 6; ++i) {
+    c = {p.x + outward.x * d, p.y + outward.y * d, p.z};
+    const double gap = radius - part.distance(c);
+    if (std::abs(gap) < 1e-6) break;
+    d += gap;
+  }
+  return c;
+}
+
+class Operator {
+public:
+  Operator(asio::io_context& io, Machine& machine, const ArmEmulatorOptions& options,
+           std::shared_ptr<spdlog::logger> log, std::shared_ptr<EmulatorControl> control)
+      : io_(io),
+        machine_(machine),
+        options_(options),
+        log_(std::move(log)),
+        control_(std::move(control)),
+        link_(io, log_, EmulatorLink::Events{[this] { connected(); }, [this](const char*, std::size_t) { started_ = true; }}),
+        timer_(io),
+        rng_(options.seed),
+        byte_rng_(options.seed ^ 0xa5a5a5a5ull),
+        start_(Clock::now()) {
+    plan();
+  }
+
+  drivers::Result<std::string> start() {
+    auto endpoint = options_.pty_link.empty() ? link_.open_tcp(options_.host, options_.port)
+                                              : link_.open_pty(options_.pty_link);
+    if (!endpoint) return endpoint;
+    control_->listening = true;
+    control_->port = link_.bound_port();
+    next_tick_ = Clock::now();
+    tick();
+    return endpoint;
+  }
+
+  void shutdown() {
+    timer_.cancel();
+    link_.take_down();
+    control_->listening = false;
+  }
+
+  void link_faults() {
+    const auto now = Clock::now();
+    const auto& f = options_.faults;
+    const bool on = control_->faults_enabled.load();
+    if (link_.up() && !disconnected_once_ && on) {
+      const bool by_time = f.disconnect_after_s && machine_s(now) >= *f.disconnect_after_s;
+      const bool by_count = f.disconnect_after_commands && control_->commands.load() >= *f.disconnect_after_commands;
+      if (by_time || by_count) {
+        log_->info("arm emulator: fault: link down");
+        disconnected_once_ = true;
+        down_since_ = now;
+        ++control_->disconnects;
+        control_->listening = false;
+        link_.take_down();
+      }
+    }
+    if (!link_.up() && disconnected_once_ && f.reconnect_after_s &&
+        std::chrono::duration<double>(now - down_since_).count() * options_.time_scale >= *f.reconnect_after_s) {
+      if (link_.bring_up()) control_->listening = true;
+      else down_since_ = now;
+    }
+  }
+
+private:
+  double machine_s(Clock::time_point t) const {
+    return std::chrono::duration<double>(t - start_).count() * options_.time_scale;
+  }
+
+  void plan() {
+    const auto& part = machine_.part();
+    const double radius = machine_.options().stylus_radius_mm;
+    for (double z = options_.from_z_mm; z <= options_.to_z_mm + 1e-9; z += options_.step_z_mm) {
+      Level level;
+      level.z = z;
+      if (part) {
+        for (auto& loop : slice(part->mesh(), z)) {
+          Path path;
+          for (auto& [p, n] : loop) path.points.push_back(ball_centre(*part, {p.x, p.y, z}, n, radius));
+          path.points.push_back(path.points.front());
+          double s = 0;
+          for (std::size_t i = 0; i < path.points.size(); ++i) {
+            if (i) s += length(path.points[i - 1], path.points[i]);
+            path.arc.push_back(s);
+          }
+          level.paths.push_back(std::move(path));
+        }
+      }
+      levels_.push_back(std::move(level));
+    }
+    const auto& env = machine_.options().envelope;
+    rest_ = {(env.min.x + env.max.x) / 2, (env.min.y + env.max.y) / 2, env.max.z};
+    log_->info("arm emulator: {} level(s) planned", levels_.size());
+  }
+
+  void connected() {
+    send("# lamina-sim arm ready: send any byte to start the trace");
+  }
+
+  void send(std::string text) {
+    text += "\r\n";
+    const bool on = control_->faults_enabled.load();
+    const auto& f = options_.faults;
+    if (on && f.silence_after_requests && control_->commands.load() >= *f.silence_after_requests) return;
+    ++control_->commands;
+    if (link_.queued() > 64) return;  // nobody reads: a serial arm cannot buffer either
+    if (on && (f.drop_probability > 0 || f.corrupt_probability > 0)) {
+      std::uniform_real_distribution<double> u(0, 1);
+      std::string kept;
+      for (char c : text) {
+        if (u(byte_rng_) < f.drop_probability) continue;
+        if (u(byte_rng_) < f.corrupt_probability) c = static_cast<char>(c ^ (1 << (byte_rng_() % 8)));
+        kept.push_back(c);
+      }
+      text = std::move(kept);
+    }
+    if (on && f.delay_ms > 0) {
+      auto timer = std::make_shared<asio::steady_timer>(io_);
+      timer->expires_after(std::chrono::microseconds(static_cast<long long>(f.delay_ms * 1000)));
+      timer->async_wait([this, timer, text = std::move(text)](const boost::system::error_code& ec) mutable {
+        if (!ec) link_.send(std::move(text));
+      });
+      return;
+    }
+    link_.send(std::move(text));
+  }
+
+  void sample(const Vec3& p, unsigned buttons) {
+    std::normal_distribution<double> jitter(0, options_.jitter_mm);
+    const Vec3 hand{p.x + jitter(rng_), p.y + jitter(rng_), p.z + jitter(rng_)};
+    machine_.set_position(hand);
+    char b[160];
+    std::snprintf(b, sizeof b, "P %.0f %.4f %.4f %.4f %u", t_ms_, hand.x, hand.y, hand.z, buttons);
+    send(b);
+  }
+
+  /// One sample period of the operator's work.
+  void step() {
+    const double dt_s = 1.0 / options_.rate_hz;
+    if (!started_ || level_ >= levels_.size()) {
+      if (started_ && !announced_done_) {
+        announced_done_ = true;
+        send("# trace done");
+      }
+      sample(rest_, 0);
+      return;
+    }
+    Level& level = levels_[level_];
+    if (path_ == 0 && s_ == 0 && !level_announced_) {
+      level_announced_ = true;
+      char b[96];
+      std::snprintf(b, sizeof b, "# level %zu z=%.3f contours=%zu", level_ + 1, level.z, level.paths.size());
+      send(b);
+    }
+    if (level.paths.empty()) {
+      sample({rest_.x, rest_.y, level.z}, drivers_end_of_level);
+      next_level();
+      return;
+    }
+    const Path& path = level.paths[path_];
+    const double s = s_;
+    unsigned buttons = 0;
+    if (s >= next_take_ && !pressed_last_) {  // a press is one sample; the button is released between presses
+      buttons |= drivers_take_point;
+      next_take_ += options_.point_spacing_mm;
+    }
+    const bool last_of_path = s >= path.total();
+    const bool last_of_level = last_of_path && path_ + 1 == level.paths.size();
+    if (last_of_level) buttons |= drivers_end_of_level;
+    pressed_last_ = (buttons & drivers_take_point) != 0;
+    sample(path.at(std::min(s, path.total())), buttons);
+    if (last_of_path) {
+      ++path_;
+      s_ = 0;
+      next_take_ = 0;
+      if (last_of_level) next_level();
+      return;
+    }
+    s_ += options_.hand_speed_mm_per_s * dt_s;
+  }
+
+  void next_level() {
+    ++level_;
+    path_ = 0;
+    s_ = 0;
+    next_take_ = 0;
+    level_announced_ = false;
+  }
+
+  void tick() {
+    if (link_.up()) step();
+    t_ms_ += 1000.0 / options_.rate_hz;
+    next_tick_ += std::chrono::microseconds(static_cast<long long>(1e6 / options_.rate_hz / options_.time_scale));
+    timer_.expires_at(next_tick_);
+    timer_.async_wait([this](const boost::system::error_code& ec) {
+      if (!ec) tick();
+    });
+  }
+
+  static constexpr unsigned drivers_take_point = 1u, drivers_end_of_level = 2u;
+
+  asio::io_context& io_;
+  Machine& machine_;
+  const ArmEmulatorOptions& options_;
+  std::shared_ptr<spdlog::logger> log_;
+  std::shared_ptr<EmulatorControl> control_;
+  EmulatorLink link_;
+  asio::steady_timer timer_;
+  std::mt19937_64 rng_, byte_rng_;
+  Clock::time_point start_, next_tick_, down_since_;
+  std::vector<Level> levels_;
+  Vec3 rest_;
+  bool started_ = false, pressed_last_ = false, announced_done_ = false, level_announced_ = false, disconnected_once_ = false;
+  std::size_t level_ = 0, path_ = 0;
+  double s_ = 0, next_take_ = 0, t_ms_ = 0;
+};
+
+}  // namespace
+
+drivers::Result<void> run_arm_emulator(Machine& machine, const ArmEmulatorOptions& options,
+                                       std::shared_ptr<spdlog::logger> log, const std::atomic<bool>& stop) {
+  if (!(options.time_scale > 0) || !(options.rate_hz > 0) || !(options.step_z_mm > 0))
+    return drivers::make_error(drivers::DeviceError::rejected, "time scale, rate and level step must be positive");
+  if (!log) log = spdlog::default_logger();
+  auto control = options.control ? options.control : std::make_shared<EmulatorControl>();
+  asio::io_context io;
+  Operator op(io, machine, options, log, control);
+  auto endpoint = op.start();
+  if (!endpoint) return endpoint.error();
+  log->info("arm emulator: serving on {}", *endpoint);
+  if (options.on_ready) options.on_ready(*endpoint);
+  asio::steady_timer ticker(io);
+  std::function<void()> tick = [&] {
+    if (stop.load()) {
+      op.shutdown();
+      io.stop();
+      return;
+    }
+    op.link_faults();
+    ticker.expires_after(std::chrono::milliseconds(20));
+    ticker.async_wait([&](const boost::system::error_code& ec) {
+      if (!ec) tick();
+    });
+  };
+  tick();
+  io.run();
+  return {};
+}
+
+}  // namespace lamina::sim

@@ -1,0 +1,111 @@
+#pragma once
+// GRBL 1.1 (DESIGN.md section 4.4) on a pseudo-terminal or a TCP socket,
+// playing a sim::Machine back in machine time.
+//
+//   driver / terminal                 emulator (one thread, Asio)
+//     |  ^X  (real-time, any time) -->  soft reset: "\r\nGrbl 1.1h ['$' for help]\r\n"
+//     |  ?   (real-time)         -->  <Idle|MPos:x,y,z|FS:f,0>
+//     |  G0 X10 Y10 Z50 \n      -->  128-byte RX buffer -> planner (15 blocks) -> "ok" when queued
+//     |  G38.3 Z0 F300 \n       -->  waits for the planner, probes, "[PRB:x,y,z:1]" "ok"
+//     |  !  ~                   -->  feed hold (Hold:0) / cycle start
+//
+// As on the real firmware: bytes beyond the 128-byte receive buffer are lost
+// (so a sender must count characters), lines over 80 characters get
+// error:11, '\r' and '\n' both end a line (an empty line answers ok), G-code
+// is locked out (error:9) in the Alarm state, which start-up enters when
+// homing is enabled ($22=1) until $H or $X. A soft-limit ($20=1) or hard-limit
+// alarm is critical: "[MSG:Reset to continue]" and nothing but '?' and ^X is
+// served until a reset. A reset while moving loses position: ALARM:3.
+//
+// Not emulated (error:3 / error:20): $C check mode, $J jogging, $SLP, $N
+// start-up lines, arcs (G2/G3), offsets (G10, G28, G30, G92); G38.4/G38.5
+// start in contact and report contact lost at once (the model's stylus never
+// rests inside the surface).
+//
+// Faults (sim/fault_spec.hpp): drop= and corrupt= act on every byte sent;
+// delay=MS holds every reply back MS real milliseconds; disconnect-after=S
+// (machine seconds) / disconnect-commands=N take the link down once (pty and
+// link removed, or TCP client and listener closed), reconnect-after=S (machine
+// seconds) brings it back at the same path / port, as a power cycle;
+// alarm-at=N raises ALARM:1 (hard limit) instead of executing command N;
+// miss= and false-touch= act in the Machine.
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+
+#include <boost/asio/io_context.hpp>
+#include <spdlog/logger.h>
+
+#include "drivers/result.hpp"
+#include "sim/fault_spec.hpp"
+#include "sim/machine.hpp"
+
+namespace lamina::sim {
+
+/// Live knobs and counters shared with a test or a supervisor (atomic).
+struct EmulatorControl {
+  std::atomic<bool> faults_enabled{true};    ///< false: the FaultSpec is ignored from now on
+  std::atomic<std::uint64_t> commands{0};    ///< command lines received
+  std::atomic<std::uint64_t> rx_overflow_bytes{0};  ///< bytes lost to a full receive buffer
+  std::atomic<std::uint64_t> disconnects{0};
+  std::atomic<std::uint64_t> resets{0};      ///< soft resets (^X, power cycles)
+  std::atomic<bool> listening{false};        ///< the link is up
+  std::atomic<int> port{0};                  ///< TCP port actually bound
+};
+
+struct GrblEmulatorOptions {
+  std::string pty_link;             ///< serve on a pty with this symlink, or
+  std::string host = "127.0.0.1";   ///< (pty_link empty) listen on host:port, one client at a time
+  int port = 0;                     ///< 0 picks a free port (see control->port)
+  FaultSpec faults;
+  double time_scale = 1.0;          ///< machine time runs this many times faster than real time
+  std::uint64_t seed = 1;           ///< seeds byte faults
+  bool homing_enabled = true;       ///< $22: start-up in Alarm until $H or $X
+  bool soft_limits = true;          ///< $20: a target beyond travel is ALARM:2
+  /// Called once on the emulator thread when the link is first up, with the
+  /// link path or "HOST:PORT". Must not block.
+  std::function<void(const std::string& endpoint)> on_ready;
+  std::shared_ptr<EmulatorControl> control;  ///< optional
+};
+
+/// Serve until `stop` becomes true (checked every 20 ms). Blocking; logs
+/// through `log`, prints nothing. An error when the link cannot be set up.
+drivers::Result<void> run_grbl_emulator(Machine& machine, const GrblEmulatorOptions& options,
+                                        std::shared_ptr<spdlog::logger> log, const std::atomic<bool>& stop);
+
+// ---------------------------------------------------------------------------
+// The byte link both serial emulators (GRBL, arm) serve on.
+
+class EmulatorLink {
+public:
+  struct Events {
+    std::function<void()> connected;                       ///< link up / new client (a power-on)
+    std::function<void(const char*, std::size_t)> received;
+  };
+  EmulatorLink(boost::asio::io_context& io, std::shared_ptr<spdlog::logger> log, Events events);
+  ~EmulatorLink();
+  EmulatorLink(const EmulatorLink&) = delete;
+  EmulatorLink& operator=(const EmulatorLink&) = delete;
+
+  /// Bring the link up; yields the endpoint ("/tmp/link" or "127.0.0.1:40123").
+  drivers::Result<std::string> open_pty(const std::string& link);
+  drivers::Result<std::string> open_tcp(const std::string& host, int port);
+  /// Take the link down (a cable pulled) / bring it back where it was.
+  void take_down();
+  drivers::Result<std::string> bring_up();
+  bool up() const noexcept;
+  /// Queue bytes for sending (dropped while the link is down or no client).
+  void send(std::string bytes);
+  int bound_port() const noexcept;
+  /// Chunks queued and not yet written (a reader that does not read makes this grow).
+  std::size_t queued() const noexcept;
+
+private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace lamina::sim
