@@ -107,12 +107,13 @@ private:
 /// A driver on its own io_context thread.
 class Driver {
 public:
-  explicit Driver(const std::string& port, std::chrono::milliseconds reply_timeout = 1000ms) {
+  explicit Driver(const std::string& port, std::chrono::milliseconds reply_timeout = 1000ms,
+                  std::chrono::milliseconds motion_margin = 1000ms) {
     GrblOptions o;
     o.port = port;
     o.reply_timeout = reply_timeout;
     o.handshake_timeout = 3000ms;
-    o.motion_margin = 1000ms;
+    o.motion_margin = motion_margin;
     device = std::make_unique<GrblDevice>(io_.get_executor(), o, quiet("driver"));
     thread_ = std::thread([this] { io_.run(); });
   }
@@ -268,7 +269,8 @@ TEST(GrblDevice, RefusesTargetsOutsideTheEnvelopeBeforeSendingAByte) {
 /// within its bound; once the fault clears, probing works again.
 void survives_byte_fault(const std::string& fault, std::chrono::milliseconds reply_timeout, int attempts) {
   Emulator emulator(fault, false);
-  Driver d(emulator.link(), reply_timeout);
+  // Delayed replies must outlast the bound to be seen; other faults keep the default margin.
+  Driver d(emulator.link(), reply_timeout, fault.starts_with("delay") ? reply_timeout : 1000ms);
   ASSERT_TRUE(d.open());
   emulator.control->faults_enabled = true;
   int errors = 0, hits = 0;
@@ -301,7 +303,7 @@ void survives_byte_fault(const std::string& fault, std::chrono::milliseconds rep
 
 TEST(GrblDevice, SurvivesDroppedBytes) { survives_byte_fault("drop=0.03", 500ms, 4); }
 TEST(GrblDevice, SurvivesCorruptedBytes) { survives_byte_fault("corrupt=0.03", 500ms, 4); }
-TEST(GrblDevice, SurvivesDelayedReplies) { survives_byte_fault("delay=1500", 300ms, 2); }
+TEST(GrblDevice, SurvivesDelayedReplies) { survives_byte_fault("delay=600", 250ms, 2); }
 
 TEST(GrblDevice, ReconnectsAfterThePortVanishes) {
   Emulator emulator("disconnect-commands=8,reconnect-after=10", true);  // 10 machine s = 0.5 s
