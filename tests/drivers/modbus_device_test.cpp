@@ -204,10 +204,6 @@ std::vector<Vec3> many_directions() {
   return out;
 }
 
-bool mentions(const Result<ProbeOutcome>& r, const std::string& text) {
-  return !r && r.error().message.find(text) != std::string::npos;
-}
-
 // ----- the happy path ---------------------------------------------------------
 
 TEST(ModbusDevice, TcpHomesMovesAndProbesASphereFromManyDirections) {
