@@ -347,8 +347,18 @@ drivers::Result<std::unique_ptr<Journal>> Journal::open(const std::filesystem::p
 }
 
 drivers::Result<void> Journal::append(const journal::Record& record) {
+  return append(std::span<const journal::Record>(&record, 1));
+}
+
+drivers::Result<void> Journal::append(std::span<const journal::Record> records) {
+  if (records.empty()) return {};
   buffer_.clear();
-  journal::encode(record, buffer_);
+  bool boundary = false;
+  for (const auto& record : records) {
+    journal::encode(record, buffer_);
+    boundary = boundary || std::holds_alternative<journal::LevelEnd>(record) ||
+               std::holds_alternative<journal::ScanEnd>(record) || std::holds_alternative<journal::Fault>(record);
+  }
   int error = 0;
   if (!write_all(fd_, buffer_.data(), buffer_.size(), error)) {
     // Never leave half a record behind the next one: cut back to the last
@@ -358,9 +368,6 @@ drivers::Result<void> Journal::append(const journal::Record& record) {
     return io_error("cannot append", path_, error);
   }
   bytes_ += buffer_.size();
-  const bool boundary = std::holds_alternative<journal::LevelEnd>(record) ||
-                        std::holds_alternative<journal::ScanEnd>(record) ||
-                        std::holds_alternative<journal::Fault>(record);
   if (policy_.on_record(boundary)) return sync();
   return {};
 }

@@ -20,6 +20,7 @@
 #include <functional>
 #include <memory>
 #include <optional>
+#include <span>
 #include <string>
 #include <variant>
 #include <vector>
@@ -163,6 +164,9 @@ public:
   /// Writes the record to the file (it survives the process once this
   /// returns), fsyncing as the policy says (always after a LevelEnd or ScanEnd).
   drivers::Result<void> append(const journal::Record& record);
+  /// Writes several records with one write(2): for hits that arrive together
+  /// (an arm's burst). All are in the file when this returns, none before.
+  drivers::Result<void> append(std::span<const journal::Record> records);
   /// Syncs pending records when they are due; call it from a timer.
   drivers::Result<void> tick();
   /// fsync now.

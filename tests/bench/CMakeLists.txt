@@ -8,6 +8,7 @@ function(lamina_add_bench name)
 endfunction()
 
 lamina_add_bench(geometry SOURCES geometry_bench.cpp DEPS lamina_reconstruct)
+lamina_add_bench(daemon SOURCES daemon_bench.cpp DEPS lamina_daemon)
 lamina_add_bench(reconstruct SOURCES reconstruct_bench.cpp DEPS lamina_reconstruct)
 lamina_add_bench(dev_meshes SOURCES dev_meshes_bench.cpp DEPS lamina_reconstruct)
 target_compile_definitions(bench_dev_meshes PRIVATE LAMINA_CGAL_MESHES="${LAMINA_CGAL_MESHES}")

@@ -5,6 +5,7 @@
 #include <fstream>
 #include <iterator>
 #include <random>
+#include <span>
 
 #include <unistd.h>
 
@@ -258,6 +259,24 @@ TEST(Journal, SyncsEvery250msWhileHitsArriveAndAtEachLevelEnd) {
   clock.now += 250ms;
   ASSERT_TRUE(j.tick());  // hits stopped: the timer still syncs the last one in time
   EXPECT_EQ(j.syncs(), 5u);
+}
+
+TEST(Journal, ABurstOfRecordsIsWrittenTogetherAndSyncedWhenItEndsALevel) {
+  TempDir dir;
+  FakeClock clock;
+  const auto path = dir.path / "burst.journal";
+  auto journal = Journal::create(path, nullptr, FlushPolicy(clock.fn()));
+  ASSERT_TRUE(journal);
+  const std::vector<journal::Record> hits{journal::Hit{0, 0, {1, 0, 0}, {}}, journal::Hit{0, 1, {2, 0, 0}, {}}};
+  ASSERT_TRUE((*journal)->append(std::span<const journal::Record>(hits)));
+  EXPECT_EQ((*journal)->syncs(), 0u);
+  const std::vector<journal::Record> last{journal::Hit{0, 2, {3, 0, 0}, {}}, journal::LevelEnd{0, 3}};
+  ASSERT_TRUE((*journal)->append(std::span<const journal::Record>(last)));
+  EXPECT_EQ((*journal)->syncs(), 1u);
+  auto image = read_journal(path);
+  ASSERT_TRUE(image);
+  ASSERT_EQ(image->records.size(), 4u);
+  EXPECT_EQ(image->records[3], journal::Record(journal::LevelEnd{0, 3}));
 }
 
 }  // namespace
