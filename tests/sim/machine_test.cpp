@@ -31,6 +31,13 @@ std::shared_ptr<const Part> sphere_part() {
   return part;
 }
 
+/// The same sphere tessellated to 0.05 mm: for the tests that do not measure
+/// against the analytic shape (it loads much faster under sanitizers).
+std::shared_ptr<const Part> coarse_sphere_part() {
+  static const auto part = Part::from_mesh(make_sphere(k_radius, 0.05), PartOptions{1.0, Vec3{150, 150, 50}, false, nullptr});
+  return part;
+}
+
 /// Unit directions spread over the whole sphere (Fibonacci lattice).
 std::vector<Vec3> directions(int n) {
   std::vector<Vec3> out;
@@ -56,7 +63,7 @@ Motion must(drivers::Result<Motion> r) {
 }
 
 TEST(Machine, HomesThenMovesAndRefusesBeforeHoming) {
-  Machine machine(sphere_part(), options());
+  Machine machine(coarse_sphere_part(), options());
   EXPECT_FALSE(machine.homed());
   auto early = machine.move({10, 10, 150}, 1000);
   ASSERT_FALSE(early.ok());
@@ -158,7 +165,7 @@ TEST(Machine, GrazingTouchesSitOnTheMesh) {
 }
 
 TEST(Machine, MissReportsTheTarget) {
-  Machine machine(sphere_part(), options());
+  Machine machine(coarse_sphere_part(), options());
   must(machine.home());
   must(machine.move({20, 20, 100}, 3000));
   const Motion miss = must(machine.probe({20, 20, 10}, 300));
@@ -167,7 +174,7 @@ TEST(Machine, MissReportsTheTarget) {
 }
 
 TEST(Machine, ProbeStartingInContactOrInsideIsAnError) {
-  Machine machine(sphere_part(), options());
+  Machine machine(coarse_sphere_part(), options());
   must(machine.home());
   machine.set_position(k_centre);  // inside the material
   auto inside = machine.probe({150, 150, 190}, 300);
@@ -192,7 +199,7 @@ TEST(Machine, ProbeStartingInContactOrInsideIsAnError) {
 }
 
 TEST(Machine, MovesIntoThePartAreRefused) {
-  Machine machine(sphere_part(), options());
+  Machine machine(coarse_sphere_part(), options());
   must(machine.home());
   must(machine.move({150, 150, 180}, 3000));
   auto crash = machine.move({150, 150, 60}, 3000);
@@ -202,7 +209,7 @@ TEST(Machine, MovesIntoThePartAreRefused) {
 }
 
 TEST(Machine, SoftLimitsRefuseTargetsOutsideTheEnvelope) {
-  Machine machine(sphere_part(), options());
+  Machine machine(coarse_sphere_part(), options());
   must(machine.home());
   for (const Vec3& target : {Vec3{-0.001, 10, 10}, Vec3{10, 300.5, 10}, Vec3{10, 10, 201}}) {
     auto move = machine.move(target, 1000);
@@ -242,7 +249,7 @@ TEST(Machine, TimeFollowsFeedAndAcceleration) {
 TEST(Machine, ProbeTimeEndsAtTheTouch) {
   MachineOptions o = options();
   o.acceleration_mm_per_s2 = 1000;
-  Machine machine(sphere_part(), o);
+  Machine machine(coarse_sphere_part(), o);
   must(machine.home());
   must(machine.move({150, 150, 150}, 3000));
   const Motion hit = must(machine.probe({150, 150, 80}, 600));
@@ -313,7 +320,7 @@ TEST(Machine, PreTravelShiftsTheReportAlongTheProbeDirection) {
 TEST(Machine, MissedAndFalseTouchFaultsAreObservable) {
   MachineOptions o = options();
   o.missed_touch_probability = 1.0;
-  Machine missing(sphere_part(), o);
+  Machine missing(coarse_sphere_part(), o);
   must(missing.home());
   must(missing.move({150, 150, 150}, 3000));
   const Motion missed = must(missing.probe({150, 150, 80}, 300));
@@ -325,7 +332,7 @@ TEST(Machine, MissedAndFalseTouchFaultsAreObservable) {
 
   o = options();
   o.false_touch_probability = 1.0;
-  Machine jumpy(sphere_part(), o);
+  Machine jumpy(coarse_sphere_part(), o);
   must(jumpy.home());
   must(jumpy.move({20, 20, 150}, 3000));
   const Motion ghost = must(jumpy.probe({20, 20, 10}, 300));  // nothing there
@@ -339,7 +346,7 @@ TEST(Machine, MissedAndFalseTouchFaultsAreObservable) {
     MachineOptions p = options();
     p.missed_touch_probability = 0.5;
     p.seed = seed;
-    Machine machine(sphere_part(), p);
+    Machine machine(coarse_sphere_part(), p);
     EXPECT_TRUE(machine.home().ok());
     int n = 0;
     for (int i = 0; i < 40; ++i) {
@@ -359,7 +366,7 @@ TEST(Machine, MissedAndFalseTouchFaultsAreObservable) {
 TEST(Machine, ShaftCheckRefusesReachingUnderAnOverhang) {
   // A torus lying flat on z = 20 (tube between radii 20 and 40 around
   // (150, 150), z in [20, 40]): under the tube a vertical shaft cannot reach.
-  const auto torus = Part::load("torus:30,10", PartOptions{1.0, Vec3{150, 150, 20}, false, nullptr});
+  const auto torus = Part::from_mesh(make_torus(30, 10, 0.02), PartOptions{1.0, Vec3{150, 150, 20}, false, nullptr});
   for (bool check : {false, true}) {
     MachineOptions o = options();
     o.check_shaft = check;

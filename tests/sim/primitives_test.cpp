@@ -60,24 +60,27 @@ TEST(Primitives, BoxCylinderTorusDoubleTorus) {
   EXPECT_NEAR(signed_volume(box->mesh()), 6000, 1e-9);
   EXPECT_EQ(euler(box->mesh()), 2);
 
-  const auto cylinder = Part::from_mesh(make_cylinder(20, 40));
+  // Cylinder and tori at 0.01 mm: the topology and volume checks do not need
+  // the default tolerance (the sphere test covers it), and load 5x faster.
+  const double tolerance = 0.01;
+  const auto cylinder = Part::from_mesh(make_cylinder(20, 40, tolerance));
   EXPECT_FALSE(cylinder->report().repaired);
   EXPECT_EQ(euler(cylinder->mesh()), 2);
-  EXPECT_NEAR(signed_volume(cylinder->mesh()) / (std::numbers::pi * 400 * 40), 1, 2 * k_primitive_tolerance_mm / 20);
-  EXPECT_LT(20 - cylinder->distance({0, 0, 20}), k_primitive_tolerance_mm);  // the side is within tolerance
+  EXPECT_NEAR(signed_volume(cylinder->mesh()) / (std::numbers::pi * 400 * 40), 1, 2 * tolerance / 20);
+  EXPECT_LT(20 - cylinder->distance({0, 0, 20}), tolerance);  // the side is within tolerance
 
-  const auto torus = Part::from_mesh(make_torus(30, 10));
+  const auto torus = Part::from_mesh(make_torus(30, 10, tolerance));
   EXPECT_FALSE(torus->report().repaired);
   EXPECT_TRUE(torus->closed());
   EXPECT_EQ(euler(torus->mesh()), 0);  // genus 1
   EXPECT_NEAR(signed_volume(torus->mesh()) / (2 * std::numbers::pi * std::numbers::pi * 30 * 100), 1,
-              2 * k_primitive_tolerance_mm / 10);
+              2 * tolerance / 10);
   // The tube's surface: the centre circle lies r from the mesh (within tolerance).
-  EXPECT_NEAR(torus->distance({30, 0, 10}), 10, k_primitive_tolerance_mm);
+  EXPECT_NEAR(torus->distance({30, 0, 10}), 10, tolerance);
   EXPECT_FALSE(torus->inside({0, 0, 10}));  // the hole
   EXPECT_TRUE(torus->inside({0, 30, 10}));  // the tube
 
-  const auto pretzel = Part::from_mesh(make_double_torus(20, 6));
+  const auto pretzel = Part::from_mesh(make_double_torus(20, 6, 0.02));
   EXPECT_TRUE(pretzel->closed());
   EXPECT_EQ(euler(pretzel->mesh()), -2);  // genus 2
   const Box3 b = pretzel->bounding_box();

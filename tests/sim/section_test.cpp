@@ -27,18 +27,19 @@ TEST(Section, SphereAtItsEquatorIsOneCircle) {
 }
 
 TEST(Section, TorusGivesAnOuterWallAndAHoleDoubleTorusTwoHoles) {
-  const auto torus = Part::load("torus:30,10", PartOptions{1.0, Vec3{0, 0, 0}, false, nullptr});
+  const double tolerance = 0.01;  // coarser than the default: loads faster, same topology
+  const auto torus = Part::from_mesh(make_torus(30, 10, tolerance), PartOptions{1.0, Vec3{0, 0, 0}, false, nullptr});
   PartSlicer slicer(*torus);
   auto curves = slicer.at(10);
   ASSERT_EQ(curves.size(), 2u);
   std::sort(curves.begin(), curves.end(), [](const auto& a, const auto& b) { return curve_area(a) < curve_area(b); });
-  EXPECT_NEAR(curve_area(curves[0]), std::numbers::pi * 20 * 20, 2 * std::numbers::pi * 20 * k_primitive_tolerance_mm);
-  EXPECT_NEAR(curve_area(curves[1]), std::numbers::pi * 40 * 40, 2 * std::numbers::pi * 40 * k_primitive_tolerance_mm);
-  EXPECT_NEAR(curve_length(curves[1]), 2 * std::numbers::pi * 40, 0.01);
+  EXPECT_NEAR(curve_area(curves[0]), std::numbers::pi * 20 * 20, 2 * std::numbers::pi * 20 * tolerance);
+  EXPECT_NEAR(curve_area(curves[1]), std::numbers::pi * 40 * 40, 2 * std::numbers::pi * 40 * tolerance);
+  EXPECT_NEAR(curve_length(curves[1]), 2 * std::numbers::pi * 40, 2 * std::numbers::pi * tolerance);
   EXPECT_TRUE(slicer.at(25).empty());  // above
   EXPECT_TRUE(slicer.at(-1).empty());  // below
 
-  const auto pretzel = Part::from_mesh(make_double_torus(20, 6));
+  const auto pretzel = Part::from_mesh(make_double_torus(20, 6, 0.02));
   EXPECT_EQ(section(*pretzel, 6).size(), 3u);  // one outer wall, two holes
 }
 

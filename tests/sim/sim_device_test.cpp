@@ -14,6 +14,7 @@
 #include "drivers/errors.hpp"
 #include "drivers/sync.hpp"
 #include "sim/part.hpp"
+#include "sim/primitives.hpp"
 
 namespace lamina::sim {
 namespace {
@@ -23,7 +24,8 @@ using drivers::DeviceState;
 using drivers::wait;
 
 std::shared_ptr<const Part> sphere() {
-  static const auto part = Part::load("sphere:25", PartOptions{1.0, Vec3{150, 150, 50}, false, nullptr});
+  // Tessellated to 0.05 mm: loads fast; the physics is tested in machine_test.
+  static const auto part = Part::from_mesh(make_sphere(25, 0.05), PartOptions{1.0, Vec3{150, 150, 50}, false, nullptr});
   return part;
 }
 
@@ -68,7 +70,7 @@ TEST_F(SimDeviceTest, HomeMoveProbeThroughTheDeviceInterface) {
   auto hit = wait<drivers::ProbeOutcome>([&](auto h) { device_->probe({150, 150, 80}, 300, h); });
   ASSERT_TRUE(hit.ok()) << hit.error().message;
   EXPECT_TRUE(hit->touched);
-  EXPECT_NEAR(hit->position.z, 50 + 50 + 1, 0.003);
+  EXPECT_NEAR(hit->position.z, 50 + 50 + 1, 0.05);
   EXPECT_EQ(status().state, DeviceState::idle);
   auto back = wait<Vec3>([&](auto h) { device_->move_to({150, 150, 150}, 3000, h); });
   ASSERT_TRUE(back.ok());
