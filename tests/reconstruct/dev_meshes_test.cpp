@@ -85,15 +85,17 @@ TEST_P(DevMeshProof, ReconstructionIsClosedManifoldAndCloseToTheOriginal) {
   require(c, "hausdorff", f.hausdorff_mm >= 0 && f.hausdorff_mm <= f.spacing_mm, figures);
 }
 
-// Every mesh at 30 and 120 levels, the elephant at 60 too; the full table
-// (all of them at 30, 60 and 120) is the benchmark's.
+// CI subset, sized for ASan on 2 cores: every mesh at 30 levels; 120 levels
+// for all but knot1 (60 here) and couplingdown (30 only): at 120 they have
+// 75k and 91k triangles and take 5 and 21 s of CPU in a release build. They
+// are in the benchmark's full table at 120 (both right: genus 1 and 9).
 INSTANTIATE_TEST_SUITE_P(
     Cgal, DevMeshProof,
     ::testing::Values(Case{k_dev_meshes[0], 30}, Case{k_dev_meshes[0], 120}, Case{k_dev_meshes[1], 30},
                       Case{k_dev_meshes[1], 120}, Case{k_dev_meshes[2], 30}, Case{k_dev_meshes[2], 120},
-                      Case{k_dev_meshes[3], 30}, Case{k_dev_meshes[3], 120}, Case{k_dev_meshes[4], 30},
+                      Case{k_dev_meshes[3], 30}, Case{k_dev_meshes[3], 60}, Case{k_dev_meshes[4], 30},
                       Case{k_dev_meshes[4], 120}, Case{k_dev_meshes[5], 30}, Case{k_dev_meshes[5], 60},
-                      Case{k_dev_meshes[5], 120}, Case{k_dev_meshes[6], 30}, Case{k_dev_meshes[6], 120}),
+                      Case{k_dev_meshes[5], 120}, Case{k_dev_meshes[6], 30}),
     [](const auto& info) { return std::string(info.param.mesh.name) + "_" + std::to_string(info.param.levels); });
 
 }  // namespace
