@@ -14,6 +14,7 @@ Prints "listening <port>" on stdout once bound (port 0 picks a free one).
 
 import argparse
 import asyncio
+import logging
 import math
 import signal
 import sys
@@ -233,6 +234,8 @@ def main():
     p.add_argument("--radius", type=float, default=25.0)
     p.add_argument("--stylus", type=float, default=1.0)
     args = p.parse_args()
+    # pymodbus logs each client's disconnect as an ERROR at shutdown; keep stderr for real failures.
+    logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
     if args.time_scale <= 0:
         sys.exit("pymodbus_table.py: --time-scale must be positive")
     try:
