@@ -122,7 +122,8 @@ struct EmulatorLink::Impl {
       out.clear();
       writing = false;
       client = std::make_unique<tcp::socket>(std::move(socket));
-      client->set_option(tcp::no_delay(true));
+      boost::system::error_code ignored;
+      client->set_option(tcp::no_delay(true), ignored);
       read();
       if (events.connected) events.connected();
       accept();
