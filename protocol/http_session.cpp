@@ -16,7 +16,7 @@ using tcp = net::ip::tcp;
 class HttpSession : public Session, public std::enable_shared_from_this<HttpSession> {
  public:
   HttpSession(tcp::socket socket, std::shared_ptr<ServerContext> context, bool busy)
-      : stream_(std::move(socket)), context_(std::move(context)), busy_(busy) {}
+      : stream_(std::move(socket)), executor_(stream_.get_executor()), context_(std::move(context)), busy_(busy) {}
 
   ~HttpSession() override {
     if (busy_)
@@ -26,11 +26,14 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
   }
 
   void run() {
-    net::dispatch(stream_.get_executor(), beast::bind_front_handler(&HttpSession::read_header, shared_from_this()));
+    net::dispatch(executor_, beast::bind_front_handler(&HttpSession::read_header, shared_from_this()));
   }
 
   void close() override {
-    net::post(stream_.get_executor(), [self = shared_from_this()] { self->stream_.close(); });
+    // Not stream_.get_executor(): after an upgrade stream_ is moved-from.
+    net::post(executor_, [self = shared_from_this()] {
+      if (!self->upgraded_) self->stream_.close();
+    });
   }
 
  private:
@@ -142,6 +145,7 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
       since = value;
     }
     stream_.expires_never();
+    upgraded_ = true;
     start_websocket_session(std::move(stream_), parser_->release(), since, context_);
   }
 
@@ -213,6 +217,7 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
   }
 
   beast::tcp_stream stream_;
+  const beast::tcp_stream::executor_type executor_;  ///< the connection's strand
   beast::flat_buffer buffer_;
   std::shared_ptr<ServerContext> context_;
   std::optional<http::request_parser<http::string_body>> parser_;
@@ -223,6 +228,7 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
   bool refused_ = false;
   bool keep_alive_ = false;
   bool first_request_ = true;
+  bool upgraded_ = false;  ///< strand only: stream_ now belongs to a WebSocket session
   const bool busy_;  ///< over the connection cap: answer 503 to the first request and close
 };
 
