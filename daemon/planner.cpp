@@ -222,13 +222,15 @@ void ContourFollower::plan_follow_probe() {
   const Point2 target = predicted - o_.search * outward;
   pending_start_ = start;
   pending_dir_ = unit(target - start);
-  ProbeMove move;
   const Point2 retract = last + o_.retract * normal_;
-  auto m = make_move(start, target, false);
-  if (m) {
-    const Vec3 r = o_.frame.to_machine(retract, z_);
-    if (o_.envelope.contains(r)) m->travel.insert(m->travel.begin(), r);
-  }
+  const Vec3 r = o_.frame.to_machine(retract, z_);
+  // Turning away from the material means a concave corner: a straight move
+  // to the next start could cut through the wall ahead, so go over it at
+  // clearance height, rising from the retract point.
+  const bool over = turn_ < 0 && o_.envelope.contains(r);
+  if (over) last_ = r, have_last_ = true;
+  auto m = make_move(start, target, over);
+  if (m && o_.envelope.contains(r)) m->travel.insert(m->travel.begin(), r);
   pending_ = std::move(m);
 }
 

@@ -66,8 +66,11 @@ private:
   std::uint32_t next_id_ = 0;
 };
 
-/// One probe move: travel through `travel` (free space, in order), then probe
-/// from the last waypoint toward `target`, stopping on touch.
+/// One probe move: travel through `travel` (in order), then probe from the
+/// last waypoint toward `target`, stopping on touch. The last travel leg
+/// (into the probe start, near the part) must be made as a guarded move
+/// (stop on touch, e.g. G38.3): a touch there is reported as `blocked`, so a
+/// start that turns out to be in or behind material never becomes a crash.
 struct ProbeMove {
   std::vector<Vec3> travel;     ///< machine mm; the first ones lift to clearance when changing contour
   Vec3 target;                  ///< machine mm

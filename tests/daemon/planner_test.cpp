@@ -23,9 +23,14 @@ struct Oracle {
   ProbeReport probe(const ProbeMove& move) {
     EXPECT_FALSE(move.travel.empty());
     Vec3 from = move.travel.front();
-    for (const auto& p : move.travel) {
+    for (std::size_t i = 0; i < move.travel.size(); ++i) {
+      const Vec3& p = move.travel[i];
       EXPECT_TRUE(envelope.contains(p)) << p.x << "," << p.y << "," << p.z;
-      if (std::fabs(from.z - level_z) < 1e-9 && std::fabs(p.z - level_z) < 1e-9 && first_crossing(from, p)) ++collisions;
+      const bool at_level = std::fabs(from.z - level_z) < 1e-9 && std::fabs(p.z - level_z) < 1e-9;
+      if (at_level && first_crossing(from, p)) {
+        if (i + 1 < move.travel.size()) ++collisions;  // an unguarded leg hit the part
+        else return {ProbeReport::Kind::blocked, from};  // the guarded last leg stops on touch
+      }
       from = p;
     }
     EXPECT_TRUE(envelope.contains(move.target));
@@ -210,6 +215,24 @@ TEST(ContourFollower, TorusSectionHoleIsSeededFromTheLevelBelow) {
   EXPECT_EQ(oracle.collisions, 0u);
   const auto level = assemble_level(follower.hits(), 10, PlaneFrame{}, {2, 3, 0, 3, true});
   EXPECT_EQ(level.contours.size(), 2u);
+}
+
+TEST(ContourFollower, FollowsAPlusShapeIntoItsConcaveCorners) {
+  // Two 60 x 20 bars crossing at (150, 150), grown by a 1 mm ball.
+  auto bar = [](Point2 p, double hx, double hy) {
+    const double dx = std::max(std::fabs(p.x - 150) - hx, 0.0), dy = std::max(std::fabs(p.y - 150) - hy, 0.0);
+    return std::hypot(dx, dy) < 1;
+  };
+  Oracle oracle{[&](Point2 p) { return bar(p, 30, 10) || bar(p, 10, 30); }};
+  ContourFollower follower(10, options());
+  run(follower, oracle);
+  ASSERT_EQ(follower.contours().size(), 1u);
+  EXPECT_EQ(follower.open_contours(), 0u);
+  const auto level = assemble_level(follower.hits(), 10, PlaneFrame{}, {2, 3, 0, 3, true});
+  ASSERT_EQ(level.contours.size(), 1u);
+  // Plus of area 2000 and perimeter 240 grown by 1 mm: about 2000 + 240 + pi.
+  EXPECT_NEAR(std::fabs(reconstruct::signed_area(level.contours[0].points)), 2243, 0.03 * 2243);
+  EXPECT_EQ(oracle.collisions, 0u);
 }
 
 TEST(ContourFollower, AnEmptyLevelEndsAfterTheSeedLines) {
