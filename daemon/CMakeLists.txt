@@ -5,9 +5,14 @@ lamina_add_library(lamina_daemon
     cli.cpp
     config.cpp
     crc32.cpp
+    device_factory.cpp
     journal.cpp
     level_assembly.cpp
     logging.cpp
+    scan_parts.cpp
+    scan_record.cpp
+    scan_session.cpp
+    service.cpp
     plane_frame.cpp
     planner.cpp
     stylus_compensation.cpp

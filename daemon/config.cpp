@@ -250,9 +250,11 @@ void read_listen(Table& t, DaemonConfig& out) {
     t.fail("listen", "bad host '" + host + "' (must be HOST:PORT)");
   const std::string port = listen.substr(colon + 1);
   unsigned long value = 0;
+  // Port 0 asks the system for a free port (tests, several daemons on one host);
+  // laminad logs the one it got.
   if (port.size() > 5 || port.find_first_not_of("0123456789") != std::string::npos ||
-      (value = std::stoul(port)) == 0 || value > 65535)
-    t.fail("listen", "port '" + port + "' must be a number in [1, 65535]");
+      (value = std::stoul(port)) > 65535)
+    t.fail("listen", "port '" + port + "' must be a number in [0, 65535] (0: any free port)");
   out.listen_host = host;
   out.listen_port = static_cast<std::uint16_t>(value);
 }

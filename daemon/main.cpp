@@ -1,12 +1,58 @@
 // laminad: wires the parts and runs the io_context (DESIGN.md section 2).
+//
+//   config ─► device ─► ScanSession ─► ScanRecord ─► DaemonService ─► protocol::Server
+//                                           └────────► EventHub ─────────┘
 
+#include <csignal>
 #include <cstdio>
+#include <fstream>
+#include <future>
 #include <string>
+#include <thread>
 #include <vector>
 
+#include <boost/asio/executor_work_guard.hpp>
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/signal_set.hpp>
+
 #include "daemon/cli.hpp"
+#include "daemon/config.hpp"
+#include "daemon/device_factory.hpp"
 #include "daemon/logging.hpp"
+#include "daemon/scan_parts.hpp"
+#include "daemon/scan_record.hpp"
+#include "daemon/scan_session.hpp"
+#include "daemon/service.hpp"
+#include "drivers/sync.hpp"
 #include "lamina/version.hpp"
+#include "protocol/event_hub.hpp"
+#include "protocol/server.hpp"
+#include "protocol/tokens.hpp"
+#include "reconstruct/mesh_io.hpp"
+
+namespace {
+
+using namespace lamina;
+
+/// Writes DIR/mesh.ply and DIR/report.json; false (logged) on failure.
+bool write_results(const daemon::ScanRecord& record, const std::filesystem::path& dir, spdlog::logger& log) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  auto mesh = record.mesh();
+  try {
+    if (mesh) reconstruct::write_mesh_file(*mesh, dir / "mesh.ply");
+    std::ofstream report(dir / "report.json");
+    report << record.report().dump(2) << '\n';
+    if (!report) throw std::runtime_error("cannot write " + (dir / "report.json").string());
+  } catch (const std::exception& e) {
+    log.error("writing results to {}: {}", dir.string(), e.what());
+    return false;
+  }
+  log.info("wrote {} and {}", (dir / "mesh.ply").string(), (dir / "report.json").string());
+  return true;
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   using namespace lamina::daemon;
@@ -26,7 +72,132 @@ int main(int argc, char** argv) {
     std::printf("laminad %s\n", lamina::k_version);
     return 0;
   }
-  auto log = make_stderr_logger("laminad", line.log_level ? parse_log_level(*line.log_level) : spdlog::level::info);
-  log->error("scanning is not implemented yet: cannot run {}", line.config_path);
-  return 3;
+
+  Config config;
+  try {
+    config = load_config(line.config_path);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "laminad: %s\n", e.what());
+    return 2;
+  }
+  auto log = make_stderr_logger("laminad", parse_log_level(line.log_level.value_or(config.daemon.log_level)));
+
+  boost::asio::io_context io;
+  auto work = boost::asio::make_work_guard(io);
+  std::vector<std::thread> threads;
+  auto stop_threads = [&] {
+    work.reset();
+    io.stop();
+    for (auto& t : threads) t.join();
+    threads.clear();
+  };
+  for (int i = 0; i < 2; ++i) threads.emplace_back([&io] { io.run(); });
+
+  std::shared_ptr<lamina::drivers::Device> device;
+  try {
+    device = make_device(config, io.get_executor(), log);
+  } catch (const std::exception& e) {
+    log->error("{}", e.what());
+    stop_threads();
+    return 2;
+  }
+  auto opened = lamina::drivers::wait<void>([&](auto handler) { device->open(handler); });
+  if (!opened) log->error("cannot open the machine ({}): {}", device->info().name, opened.error().message);
+  else log->info("machine: {}", device->info().name);
+
+  lamina::protocol::TokenStore tokens;
+  try {
+    if (std::filesystem::exists(config.auth.tokens_file)) tokens = lamina::protocol::TokenStore::load(config.auth.tokens_file);
+    else
+      log->warn("no tokens file at {}: every API call is refused (401); create one with "
+                "`laminactl token add --role operator --tokens-file {}`",
+                config.auth.tokens_file.string(), config.auth.tokens_file.string());
+  } catch (const std::exception& e) {
+    log->error("{}", e.what());
+    stop_threads();
+    return 2;
+  }
+
+  auto hub = std::make_shared<lamina::protocol::EventHub>(lamina::protocol::EventHubOptions{config.http.event_history});
+  auto record = std::make_shared<ScanRecord>(hub);
+  record->set_device(opened ? "idle" : "disconnected: " + opened.error().message, std::nullopt);
+  auto session = std::make_shared<ScanSession>(
+      config, ScanSessionParts{device, make_walker_factory(config), make_level_assembler(config), record, log});
+  auto service = std::make_shared<DaemonService>(record, session);
+
+  lamina::protocol::ServerOptions server_options;
+  server_options.address = config.daemon.listen_host;
+  server_options.port = config.daemon.listen_port;
+  server_options.max_body_bytes = config.http.max_body_bytes;
+  server_options.max_connections = config.http.max_connections;
+  server_options.body_timeout = std::chrono::milliseconds(static_cast<long>(config.http.request_timeout_s * 1000));
+  lamina::protocol::Server server(io, server_options, service,
+                                  std::make_shared<const lamina::protocol::TokenStore>(tokens), hub, log);
+  try {
+    server.start();
+  } catch (const std::exception& e) {
+    log->error("cannot serve the API: {}", e.what());
+    session.reset();
+    stop_threads();
+    return 2;
+  }
+  log->info("live view: http://{}:{}/  (API http://{}:{}/api/v1/status)", config.daemon.listen_host, server.port(),
+            config.daemon.listen_host, server.port());
+
+  bool interrupted = false;
+  boost::asio::signal_set signals(io, SIGINT, SIGTERM);
+  std::promise<void> signalled;
+  signals.async_wait([&](const boost::system::error_code& ec, int signal) {
+    if (ec) return;
+    log->info("signal {}: stopping (the journal is flushed; a scan in progress resumes on the next start)", signal);
+    interrupted = true;
+    signalled.set_value();
+  });
+
+  int exit_code = 0;
+  auto resumed = session->resume_from_journal();
+  if (line.once) {
+    if (!resumed) {
+      auto started = session->start(std::nullopt);
+      if (!started) {
+        log->error("cannot start the scan: {}", started.error().message);
+        exit_code = 1;
+      } else {
+        log->info("scan {} started", started.value());
+      }
+    }
+    if (exit_code == 0) {
+      // Until the scan ends (done, aborted, or a fault: --once does not wait
+      // for an operator) or a signal arrives.
+      auto signalled_future = signalled.get_future();
+      auto ended = [&] {
+        const auto s = session->state();
+        return s == lamina::protocol::ScanState::done || s == lamina::protocol::ScanState::aborted ||
+               s == lamina::protocol::ScanState::fault;
+      };
+      while (!ended() && signalled_future.wait_for(std::chrono::milliseconds(50)) != std::future_status::ready) {
+      }
+      if (!interrupted) signals.cancel();
+      if (session->state() != lamina::protocol::ScanState::done) session->shutdown();
+      session->wait();
+      const auto state = session->state();
+      const auto out = line.out_dir ? std::filesystem::path(*line.out_dir) : session->scan_dir();
+      if (state == lamina::protocol::ScanState::done) {
+        exit_code = write_results(*record, out, *log) ? 0 : 1;
+      } else {
+        log->error("scan ended in state {}{}", lamina::protocol::to_string(state),
+                   record->status().fault_reason.empty() ? "" : ": " + record->status().fault_reason);
+        exit_code = 1;
+      }
+    }
+  } else {
+    signalled.get_future().wait();
+    session->shutdown();
+  }
+
+  server.stop();
+  session.reset();
+  device->close();
+  stop_threads();
+  return exit_code;
 }

@@ -211,8 +211,8 @@ TEST(Config, KindDriverAndStrategyAgree) {
 
 TEST(Config, ListenIsHostColonPort) {
   expect_error("[daemon]\nlisten = \"localhost\"\n", "daemon.listen", 2, "HOST:PORT");
-  expect_error("[daemon]\nlisten = \"localhost:0\"\n", "daemon.listen", 2, "[1, 65535]");
-  expect_error("[daemon]\nlisten = \"localhost:99999\"\n", "daemon.listen", 2, "[1, 65535]");
+  expect_error("[daemon]\nlisten = \"localhost:-1\"\n", "daemon.listen", 2, "[0, 65535]");
+  expect_error("[daemon]\nlisten = \"localhost:99999\"\n", "daemon.listen", 2, "[0, 65535]");
   const Config c = parse_config("[daemon]\nlisten = \"[::1]:9000\"\n", k_source);
   EXPECT_EQ(c.daemon.listen_host, "::1");
   EXPECT_EQ(c.daemon.listen_port, 9000);

@@ -1,0 +1,29 @@
+#pragma once
+// Builds the configured machine ([machine] driver = sim | grbl | modbus | arm)
+// behind the one Device interface. main owns the result; nothing else knows
+// which driver it is.
+
+#include <memory>
+#include <stdexcept>
+
+#include <boost/asio/any_io_executor.hpp>
+
+#include "daemon/config.hpp"
+#include "drivers/device.hpp"
+
+namespace spdlog {
+class logger;
+}
+
+namespace lamina::daemon {
+
+/// Thrown when the configured device cannot be built (a part file that does
+/// not load, a fault spec that does not parse); the message says which.
+struct DeviceSetupError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+std::shared_ptr<drivers::Device> make_device(const Config& config, boost::asio::any_io_executor executor,
+                                             std::shared_ptr<spdlog::logger> log);
+
+}  // namespace lamina::daemon

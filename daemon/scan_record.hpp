@@ -1,0 +1,92 @@
+#pragma once
+// ScanRecord: what the daemon has published about the current scan, shared by
+// the scan session (the only writer) and the HTTP server (many readers on io
+// threads). Every write also publishes its event into the EventHub, so the
+// API's snapshots and the event stream never disagree.
+//
+//   ScanSession ──level_done(raw, skin)──► ScanRecord ──publish──► EventHub ──► WebSocket clients
+//                                             ▲
+//                  DaemonService (protocol::ScanService) reads status, mesh, levels, report
+//
+// Meshes are snapshotted when a level lands (revision + 1) and encoded lazily,
+// once per (revision, format).
+
+#include <array>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "protocol/event_hub.hpp"
+#include "protocol/scan_service.hpp"
+#include "reconstruct/contour_set.hpp"
+#include "reconstruct/mesh.hpp"
+#include "reconstruct/mesh_check.hpp"
+#include "reconstruct/skin.hpp"
+
+namespace lamina::daemon {
+
+class ScanRecord {
+public:
+  explicit ScanRecord(std::shared_ptr<protocol::EventHub> hub);
+
+  // ---- written by the scan session
+  /// A new scan: clears levels, mesh and warnings (the revision keeps growing).
+  void begin_scan(const std::string& scan_id, int levels_planned);
+  void set_state(protocol::ScanState state, const std::string& reason = {});
+  void set_levels_planned(int levels_planned);
+  void level_started(double z);
+  void add_hits(std::uint64_t count);
+  /// A level went into the skin: snapshot its contours, the skin's mesh and
+  /// report; publish level_done, slab and mesh events.
+  void level_done(const reconstruct::RawLevel& level, const reconstruct::Skin& skin, bool refined);
+  /// The skin was finished (capped): a last mesh revision.
+  void skin_finished(const reconstruct::Skin& skin);
+  void refine(double lower_z, double upper_z, double z, const std::string& reason);
+  void warning(const std::string& message);
+  void set_device(const std::string& device_state, std::optional<std::array<double, 3>> position);
+  void set_machine_time(double elapsed_s, std::optional<double> remaining_s);
+
+  // ---- read by the service (any thread)
+  protocol::StatusSnapshot status() const;
+  nlohmann::json status_json() const;
+  std::uint64_t mesh_revision() const;
+  std::shared_ptr<const reconstruct::TriangleMesh> mesh() const;
+  protocol::Result<protocol::EncodedMesh> encoded_mesh(protocol::MeshFormat format) const;
+  nlohmann::json levels() const;
+  protocol::Result<nlohmann::json> level(std::size_t index) const;
+  nlohmann::json report() const;
+
+private:
+  struct LevelEntry {
+    double z = 0;
+    bool refined = false;
+    nlohmann::json contours;  ///< cleaned, oriented contours with their forest
+  };
+  nlohmann::json level_json_locked(std::size_t index) const;
+  void snapshot_skin_locked(const reconstruct::Skin& skin);
+
+  std::shared_ptr<protocol::EventHub> hub_;
+  mutable std::mutex mutex_;
+  protocol::StatusSnapshot status_;
+  double machine_time_s_ = 0;
+  std::optional<double> remaining_machine_time_s_;
+  std::optional<std::array<double, 3>> device_position_;
+  std::map<double, LevelEntry> levels_;  ///< by z
+  reconstruct::SkinReport skin_report_;
+  nlohmann::json refinements_ = nlohmann::json::array();
+  std::shared_ptr<const reconstruct::TriangleMesh> mesh_;
+  std::optional<reconstruct::MeshCheck> check_;  ///< of the finished skin
+  mutable std::map<protocol::MeshFormat, protocol::EncodedMesh> encoded_;  ///< for mesh_revision only
+};
+
+/// The skin report as the API and report.json show it, with the mesh's
+/// topology when `check` is given (the finished skin).
+nlohmann::json skin_report_json(const reconstruct::SkinReport& report, const reconstruct::MeshCheck* check);
+
+}  // namespace lamina::daemon

@@ -1,0 +1,563 @@
+#include "daemon/scan_session.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <ctime>
+#include <map>
+#include <tuple>
+#include <utility>
+#include <variant>
+
+#include <spdlog/logger.h>
+
+#include "drivers/sync.hpp"
+#include "reconstruct/skin.hpp"
+
+namespace lamina::daemon {
+
+using protocol::ScanState;
+using protocol::ServiceError;
+using protocol::ServiceErrorKind;
+
+namespace {
+
+constexpr const char* k_journal_name = "journal.lj";
+
+drivers::Vec3 minus(const drivers::Vec3& a, const drivers::Vec3& b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+drivers::Vec3 plus_scaled(const drivers::Vec3& a, const drivers::Vec3& d, double s) {
+  return {a.x + d.x * s, a.y + d.y * s, a.z + d.z * s};
+}
+drivers::Vec3 unit(const drivers::Vec3& v) {
+  const double n = std::sqrt(v.x * v.x + v.y * v.y + v.z * v.z);
+  return n > 0 ? drivers::Vec3{v.x / n, v.y / n, v.z / n} : drivers::Vec3{0, 0, 0};
+}
+
+std::string new_scan_id() {
+  const auto now = std::chrono::system_clock::now();
+  const std::time_t t = std::chrono::system_clock::to_time_t(now);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char text[32];
+  std::strftime(text, sizeof text, "scan-%Y%m%d-%H%M%S", &tm);
+  return text;
+}
+
+}  // namespace
+
+struct ScanSession::Level {
+  std::uint32_t id = 0;
+  double z = 0;
+  int depth = 0;            ///< refinement depth: 0 for planned levels
+  bool refined = false;
+  std::vector<journal::Hit> hits;
+};
+
+struct ScanSession::Run {
+  std::string id;
+  std::filesystem::path dir;
+  std::vector<double> planned;
+  PlaneFrame frame;                      ///< of the sweep normal
+  std::unique_ptr<Journal> journal;
+  reconstruct::Skin skin;
+  std::map<double, Level> done;          ///< levels in the skin, by z
+  std::uint32_t next_refined_id = 0;
+  std::chrono::steady_clock::time_point started = std::chrono::steady_clock::now();
+};
+
+ScanSession::ScanSession(Config config, ScanSessionParts parts) : config_(std::move(config)), parts_(std::move(parts)) {}
+
+ScanSession::~ScanSession() {
+  {
+    std::lock_guard lock(mutex_);
+    abort_requested_ = true;
+  }
+  changed_.notify_all();
+  if (parts_.device) parts_.device->stop();
+  if (worker_.joinable()) worker_.join();
+}
+
+ScanState ScanSession::state() const {
+  std::lock_guard lock(mutex_);
+  return state_;
+}
+
+std::filesystem::path ScanSession::scan_dir() const {
+  std::lock_guard lock(mutex_);
+  return scan_id_.empty() ? std::filesystem::path() : config_.daemon.state_dir / scan_id_;
+}
+
+void ScanSession::set_state(ScanState state, const std::string& reason) {
+  {
+    std::lock_guard lock(mutex_);
+    state_ = state;
+  }
+  changed_.notify_all();
+  parts_.record->set_state(state, reason);
+}
+
+protocol::Result<std::string> ScanSession::start(const std::optional<nlohmann::json>& plan) {
+  Config config = config_;
+  if (plan) {
+    // The plan overrides the configured [scan] fields it names (validated by
+    // protocol::validate_plan before it gets here).
+    const auto& p = *plan;
+    if (p.contains("z_min")) config.scan.z_min = p["z_min"].get<double>();
+    if (p.contains("z_max")) config.scan.z_max = p["z_max"].get<double>();
+    if (p.contains("spacing")) config.scan.spacing = p["spacing"].get<double>(), config.scan.levels.reset();
+    if (p.contains("levels")) config.scan.levels = p["levels"].get<int>(), config.scan.spacing.reset();
+    if (p.contains("point_spacing")) config.scan.point_spacing = p["point_spacing"].get<double>();
+    if (p.contains("adaptive")) config.scan.adaptive = p["adaptive"].get<bool>();
+    if (p.contains("max_refine_depth")) config.scan.max_refine_depth = p["max_refine_depth"].get<int>();
+  }
+  if (!(config.scan.z_min < config.scan.z_max))
+    return ServiceError{ServiceErrorKind::unprocessable, "plan refused: z_min must be below z_max"};
+  auto plan_check = LevelPlan::make(config);  // refuses a plan reaching outside the envelope
+  if (!plan_check) return ServiceError{ServiceErrorKind::unprocessable, "plan refused: " + plan_check.error().message};
+  auto run = std::make_unique<Run>();
+  {
+    std::lock_guard lock(mutex_);
+    if (busy_) return ServiceError{ServiceErrorKind::conflict, "a scan is already running: abort it first"};
+  }
+  run->id = new_scan_id();
+  run->dir = config.daemon.state_dir / run->id;
+  for (int suffix = 2; std::filesystem::exists(run->dir); ++suffix)
+    run->dir = config.daemon.state_dir / (run->id + "-" + std::to_string(suffix));
+  run->id = run->dir.filename().string();
+  for (const auto& level : plan_check->levels()) run->planned.push_back(level.z);
+  run->frame = plan_check->frame();
+  std::error_code ec;
+  std::filesystem::create_directories(run->dir, ec);
+  if (ec) return ServiceError{ServiceErrorKind::internal, "cannot create " + run->dir.string() + ": " + ec.message()};
+  auto journal = Journal::create(run->dir / k_journal_name, parts_.log);
+  if (!journal) return ServiceError{ServiceErrorKind::internal, journal.error().message};
+  run->journal = std::move(journal).value();
+  nlohmann::json plan_text = {{"z_min", config.scan.z_min}, {"z_max", config.scan.z_max}};
+  if (auto r = run->journal->append(journal::ScanStart{run->id, plan_text.dump(), run->planned}); !r)
+    return ServiceError{ServiceErrorKind::internal, r.error().message};
+  config_.scan = config.scan;
+  const std::string id = run->id;
+  parts_.record->begin_scan(run->id, static_cast<int>(run->planned.size()));
+  launch(std::move(run));
+  return id;
+}
+
+void ScanSession::launch(std::unique_ptr<Run> run) {
+  if (worker_.joinable()) worker_.join();  // the previous scan has ended (busy_ was false)
+  {
+    std::lock_guard lock(mutex_);
+    busy_ = true;
+    pause_requested_ = abort_requested_ = resume_requested_ = false;
+    scan_id_ = run->id;
+  }
+  worker_ = std::thread([this, run = std::shared_ptr<Run>(std::move(run))] {
+    run_scan(*run);
+    {
+      std::lock_guard lock(mutex_);
+      busy_ = false;
+    }
+    changed_.notify_all();
+  });
+}
+
+protocol::Result<void> ScanSession::pause() {
+  std::lock_guard lock(mutex_);
+  if (!busy_ || state_ == ScanState::fault) return ServiceError{ServiceErrorKind::conflict, "no scan is running"};
+  pause_requested_ = true;
+  return {};
+}
+
+protocol::Result<void> ScanSession::resume() {
+  {
+    std::lock_guard lock(mutex_);
+    if (!busy_) return ServiceError{ServiceErrorKind::conflict, "no scan to resume"};
+    if (state_ != ScanState::paused && state_ != ScanState::fault)
+      return ServiceError{ServiceErrorKind::conflict, "the scan is not paused"};
+    pause_requested_ = false;
+    resume_requested_ = true;
+  }
+  changed_.notify_all();
+  return {};
+}
+
+protocol::Result<void> ScanSession::abort() {
+  {
+    std::lock_guard lock(mutex_);
+    if (!busy_) return ServiceError{ServiceErrorKind::conflict, "no scan is running"};
+    abort_requested_ = true;
+  }
+  changed_.notify_all();
+  parts_.device->stop();
+  return {};
+}
+
+protocol::Result<void> ScanSession::home() {
+  {
+    std::lock_guard lock(mutex_);
+    if (busy_) return ServiceError{ServiceErrorKind::conflict, "a scan is running: pause or abort it first"};
+  }
+  // Homing runs on the device's executor; the handler only logs the result.
+  auto log = parts_.log;
+  parts_.device->home([log](drivers::Result<drivers::Vec3> r) {
+    if (!r && log) log->warn("homing failed: {}", r.error().message);
+  });
+  return {};
+}
+
+protocol::Result<void> ScanSession::stop_machine() {
+  {
+    std::lock_guard lock(mutex_);
+    if (busy_) pause_requested_ = true;  // the interrupted level is re-probed on resume
+  }
+  parts_.device->stop();
+  return {};
+}
+
+void ScanSession::shutdown() {
+  {
+    std::lock_guard lock(mutex_);
+    shutting_down_ = true;
+    abort_requested_ = true;
+  }
+  changed_.notify_all();
+  parts_.device->stop();
+  if (worker_.joinable()) worker_.join();
+}
+
+ScanState ScanSession::wait() {
+  std::unique_lock lock(mutex_);
+  changed_.wait(lock, [this] { return !busy_; });
+  return state_;
+}
+
+bool ScanSession::checkpoint() {
+  std::unique_lock lock(mutex_);
+  if (pause_requested_ && !abort_requested_) {
+    const ScanState before = state_;
+    lock.unlock();
+    set_state(ScanState::paused);
+    lock.lock();
+    changed_.wait(lock, [this] { return !pause_requested_ || abort_requested_; });
+    resume_requested_ = false;
+    if (!abort_requested_) {
+      lock.unlock();
+      set_state(before == ScanState::paused ? ScanState::scanning : before);
+      lock.lock();
+    }
+  }
+  return !abort_requested_;
+}
+
+bool ScanSession::fault(Run& run, const drivers::Error& error) {
+  {
+    std::lock_guard lock(mutex_);
+    if (abort_requested_) return false;
+    if (pause_requested_ && error.code == drivers::DeviceError::stopped) return true;  // machine/stop: re-probe
+  }
+  (void)run.journal->append(journal::Fault{error.code.value(), error.message});
+  (void)run.journal->sync();
+  if (parts_.log) parts_.log->error("device fault: {}", error.message);
+  set_state(ScanState::fault, error.message);
+  std::unique_lock lock(mutex_);
+  changed_.wait(lock, [this] { return resume_requested_ || abort_requested_; });
+  resume_requested_ = false;
+  if (abort_requested_) return false;
+  lock.unlock();
+  auto cleared = drivers::wait<void>([&](auto handler) { parts_.device->clear_alarm(handler); });
+  if (!cleared && parts_.log) parts_.log->warn("clear alarm: {}", cleared.error().message);
+  set_state(ScanState::scanning);
+  return true;
+}
+
+bool ScanSession::probe_once(Run& run, const ProbeMove& probe_move, ProbeReport& report) {
+  auto& device = *parts_.device;
+  const double travel = config_.machine.travel_feed_mm_per_min;
+  auto move = [&](const drivers::Vec3& to) -> drivers::Result<drivers::Vec3> {
+    return drivers::wait<drivers::Vec3>([&](auto handler) { device.move_to(to, travel, handler); });
+  };
+  // Contact where the planner expected free space is the planner's business
+  // (it tries elsewhere), not a fault: clear the alarm and say "blocked".
+  auto blocked = [&](const drivers::Error& error) {
+    if (error.code != drivers::DeviceError::probe_in_contact) return false;
+    (void)drivers::wait<void>([&](auto handler) { device.clear_alarm(handler); });
+    report = ProbeReport{ProbeReport::Kind::blocked, {}};
+    return true;
+  };
+  while (true) {
+    drivers::Result<void> failure{};
+    for (std::size_t i = 0; i < probe_move.travel.size(); ++i) {
+      const auto& waypoint = probe_move.travel[i];
+      if (i + 1 == probe_move.travel.size() && i > 0) {
+        // The last leg approaches the part: guarded, so an unexpected
+        // contact stops it (the planner hears "blocked" and goes elsewhere).
+        auto guarded = drivers::wait<drivers::ProbeOutcome>(
+            [&](auto handler) { device.probe(waypoint, config_.probe.touch_feed_mm_per_min, handler); });
+        if (guarded && guarded->touched) {
+          report = ProbeReport{ProbeReport::Kind::blocked, guarded->position};
+          return true;
+        }
+        if (!guarded) failure = guarded.error();
+      } else if (auto r = move(waypoint); !r) {
+        failure = r.error();
+      }
+      if (!failure.ok()) break;
+    }
+    if (!failure.ok() && blocked(failure.error())) return true;
+    if (failure.ok()) {
+      auto probed = drivers::wait<drivers::ProbeOutcome>([&](auto handler) {
+        device.probe(probe_move.target, config_.probe.touch_feed_mm_per_min, handler);
+      });
+      if (probed) {
+        const auto& outcome = probed.value();
+        report = ProbeReport{outcome.touched ? ProbeReport::Kind::touched : ProbeReport::Kind::missed, outcome.position};
+        if (outcome.touched && !probe_move.travel.empty()) {
+          // Back off along the approach, then return to where the probe move
+          // started: that segment was free, so the next travel starts in free air.
+          const auto& start = probe_move.travel.back();
+          const auto back = unit(minus(start, outcome.position));
+          auto retracted = move(plus_scaled(outcome.position, back, config_.probe.retract));
+          if (retracted) retracted = move(start);
+          if (!retracted && !blocked(retracted.error())) {
+            if (!fault(run, retracted.error())) return false;
+            if (!checkpoint()) return false;
+          }
+          report = ProbeReport{ProbeReport::Kind::touched, outcome.position};
+        }
+        return true;
+      }
+      if (blocked(probed.error())) return true;
+      failure = probed.error();
+    }
+    if (!fault(run, failure.error())) return false;
+    if (!checkpoint()) return false;
+    // Resumed after a fault or a stop: retry the same move.
+  }
+}
+
+bool ScanSession::scan_level(Run& run, Level& level) {
+  level.hits.clear();
+  if (auto r = run.journal->append(journal::LevelStart{level.id, level.z}); !r) {
+    set_state(ScanState::fault, r.error().message);
+    return false;
+  }
+  parts_.record->level_started(level.z);
+  std::vector<drivers::Vec3> below;
+  if (auto it = run.done.lower_bound(level.z); it != run.done.begin()) {
+    for (const auto& hit : std::prev(it)->second.hits) below.push_back(hit.position);
+  }
+  auto walker = parts_.walker(level.z, below);
+  std::uint32_t sequence = 0;
+  while (auto probe_move = walker->next()) {
+    if (!checkpoint()) return false;
+    ProbeReport outcome;
+    if (!probe_once(run, *probe_move, outcome)) return false;
+    walker->report(outcome);
+    if (outcome.kind != ProbeReport::Kind::touched) continue;
+    const auto& d = probe_move->direction;
+    const drivers::Vec3 direction{d.x * run.frame.u.x + d.y * run.frame.v.x, d.x * run.frame.u.y + d.y * run.frame.v.y,
+                                  d.x * run.frame.u.z + d.y * run.frame.v.z};
+    journal::Hit hit{level.id, sequence++, outcome.position, direction};
+    if (auto r = run.journal->append(hit); !r) {  // journaled before it is used
+      set_state(ScanState::fault, r.error().message);
+      return false;
+    }
+    level.hits.push_back(hit);
+    parts_.record->add_hits(1);
+  }
+  (void)run.journal->append(journal::LevelEnd{level.id, static_cast<std::uint32_t>(level.hits.size())});
+  return true;
+}
+
+std::optional<std::string> ScanSession::resume_from_journal() {
+  {
+    std::lock_guard lock(mutex_);
+    if (busy_) return std::nullopt;
+  }
+  // The newest scan folder whose journal has no ScanEnd is unfinished.
+  std::error_code ec;
+  std::vector<std::filesystem::path> candidates;
+  for (const auto& entry : std::filesystem::directory_iterator(config_.daemon.state_dir, ec))
+    if (entry.is_directory() && std::filesystem::exists(entry.path() / k_journal_name)) candidates.push_back(entry.path());
+  std::sort(candidates.begin(), candidates.end());
+  for (auto dir = candidates.rbegin(); dir != candidates.rend(); ++dir) {
+    auto scanned = read_journal(*dir / k_journal_name);
+    if (!scanned) {
+      if (parts_.log) parts_.log->warn("cannot read {}: {}", (*dir / k_journal_name).string(), scanned.error().message);
+      continue;
+    }
+    const auto& records = scanned->records;
+    if (records.empty() || !std::holds_alternative<journal::ScanStart>(records.front())) continue;
+    if (std::holds_alternative<journal::ScanEnd>(records.back())) return std::nullopt;  // newest scan is finished
+
+    Replay replay;
+    auto journal = Journal::open(*dir / k_journal_name, replay, parts_.log);
+    if (!journal) {
+      if (parts_.log) parts_.log->error("cannot reopen {}: {}", dir->string(), journal.error().message);
+      return std::nullopt;
+    }
+    auto run = std::make_unique<Run>();
+    run->id = dir->filename().string();
+    run->dir = *dir;
+    run->journal = std::move(journal).value();
+    const auto& start = std::get<journal::ScanStart>(replay.records.front());
+    run->planned = start.levels;
+    run->frame = make_plane_frame(config_.scan.normal).value_or(PlaneFrame{});
+    parts_.record->begin_scan(run->id, static_cast<int>(run->planned.size()));
+
+    // Completed levels go back into the skin in the order they were
+    // finished, which is the order the uninterrupted scan used.
+    std::map<std::uint32_t, Level> open_levels;
+    std::map<std::uint32_t, std::pair<int, bool>> refinements;  // id -> depth, refined
+    std::size_t replayed_hits = 0;
+    constexpr std::uint32_t k_none = UINT32_MAX;
+    std::uint32_t unfinished = k_none;  // id of a level started but not ended
+    for (const auto& record : replay.records) {
+      if (const auto* r = std::get_if<journal::Refinement>(&record)) {
+        refinements[r->level] = {static_cast<int>(r->depth), true};
+        run->next_refined_id = std::max<std::uint32_t>(run->next_refined_id,
+                                                       r->level + 1 - static_cast<std::uint32_t>(run->planned.size()));
+      } else if (const auto* r = std::get_if<journal::LevelStart>(&record)) {
+        Level level{r->level, r->z, 0, false, {}};
+        if (auto f = refinements.find(r->level); f != refinements.end()) std::tie(level.depth, level.refined) = f->second;
+        open_levels[r->level] = level;
+        unfinished = r->level;
+      } else if (const auto* r = std::get_if<journal::Hit>(&record)) {
+        if (auto level = open_levels.find(r->level); level != open_levels.end()) level->second.hits.push_back(*r);
+        ++replayed_hits;
+      } else if (const auto* r = std::get_if<journal::LevelEnd>(&record)) {
+        auto level = open_levels.find(r->level);
+        if (level == open_levels.end()) continue;
+        std::string error;
+        if (auto raw = parts_.assembler(level->second.z, level->second.hits, error)) {
+          if (run->skin.add_level(*raw)) {
+            run->done[level->second.z] = level->second;
+            parts_.record->level_done(*raw, run->skin, level->second.refined);
+          }
+        }
+        open_levels.erase(level);
+        if (unfinished == r->level) unfinished = k_none;
+      }
+    }
+    parts_.record->add_hits(replayed_hits);
+    if (parts_.log)
+      parts_.log->info("resuming {}: {} levels from the journal ({} hits, {} bytes of torn tail dropped)", run->id,
+                       run->done.size(), replayed_hits, replay.truncated_bytes);
+    (void)run->journal->append(journal::Resume{unfinished == k_none ? 0 : unfinished});
+    const std::string id = run->id;
+    launch(std::move(run));
+    return id;
+  }
+  return std::nullopt;
+}
+
+void ScanSession::run_scan(Run& run) {
+  auto& log = parts_.log;
+  bool planned_abort = false;  // aborted before the first level
+  if (config_.machine.home_on_start) {
+    set_state(ScanState::homing);
+    while (true) {
+      auto homed = drivers::wait<drivers::Vec3>([&](auto handler) { parts_.device->home(handler); });
+      if (homed) break;
+      if (!fault(run, homed.error())) break;
+    }
+  }
+  if (!checkpoint()) planned_abort = true;
+  if (!planned_abort) set_state(ScanState::scanning);
+
+  auto add_to_skin = [&](Level& level) -> bool {
+    std::string error;
+    auto raw = parts_.assembler(level.z, level.hits, error);
+    if (!raw) {
+      parts_.record->warning("level z=" + std::to_string(level.z) + ": " + error);
+      return false;
+    }
+    if (auto status = run.skin.add_level(*raw); !status) {
+      parts_.record->warning("level z=" + std::to_string(level.z) + " refused by the skin: " + status.error->message);
+      return false;
+    }
+    run.done[level.z] = level;
+    parts_.record->level_done(*raw, run.skin, level.refined);
+    return true;
+  };
+
+  // Refines the slab below `upper_z` while the reconstruction flags it and
+  // the depth allows; depth-first so each new level is probed at once.
+  std::function<bool(double, double, int)> refine = [&](double lower_z, double upper_z, int depth) -> bool {
+    if (!config_.scan.adaptive || depth >= config_.scan.max_refine_depth) return true;
+    const auto* slab = run.skin.slab_report(lower_z);
+    if (!slab) return true;
+    if (slab->upper_z != upper_z) {
+      // Levels already lie between (replayed from the journal): refine each part.
+      std::vector<double> between{lower_z};
+      for (auto it = run.done.upper_bound(lower_z); it != run.done.end() && it->first < upper_z; ++it)
+        between.push_back(it->first);
+      between.push_back(upper_z);
+      for (std::size_t k = 0; k + 1 < between.size(); ++k)
+        if (!refine(between[k], between[k + 1], depth + 1)) return false;
+      return true;
+    }
+    if (!slab->ambiguous) return true;
+    const double mid = 0.5 * (lower_z + upper_z);
+    const std::string reason = "slab " + std::to_string(lower_z) + ".." + std::to_string(upper_z) + " is ambiguous";
+    Level level{static_cast<std::uint32_t>(run.planned.size()) + run.next_refined_id++, mid, depth + 1, true, {}};
+    (void)run.journal->append(journal::Refinement{level.id, mid, 0, 0, static_cast<std::uint32_t>(depth + 1), reason});
+    parts_.record->refine(lower_z, upper_z, mid, reason);
+    if (log) log->info("refining: {} (level z={:.3f}, depth {})", reason, mid, depth + 1);
+    if (!scan_level(run, level)) return false;
+    if (add_to_skin(level)) {
+      if (!refine(lower_z, mid, depth + 1)) return false;
+      if (!refine(mid, upper_z, depth + 1)) return false;
+    }
+    return true;
+  };
+
+  std::optional<double> previous;
+  for (std::size_t i = 0; !planned_abort && i < run.planned.size(); ++i) {
+    const double z = run.planned[i];
+    if (run.done.count(z)) {  // replayed from the journal; its refinements may be unfinished
+      if (previous && !refine(*previous, z, 0)) break;
+      previous = z;
+      continue;
+    }
+    Level level{static_cast<std::uint32_t>(i), z, 0, false, {}};
+    if (!scan_level(run, level)) break;
+    if (log) log->info("level {}/{} z={:.3f}: {} hits", i + 1, run.planned.size(), z, level.hits.size());
+    if (!add_to_skin(level)) continue;
+    if (previous && !refine(*previous, z, 0)) break;
+    previous = z;
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - run.started).count();
+    parts_.record->set_machine_time(elapsed, elapsed / static_cast<double>(i + 1) * static_cast<double>(run.planned.size() - i - 1));
+  }
+
+  bool aborted = false, shutting_down = false;
+  {
+    std::lock_guard lock(mutex_);
+    aborted = abort_requested_;
+    shutting_down = shutting_down_;
+  }
+  if (shutting_down) {  // no ScanEnd: the next start resumes this scan
+    (void)run.journal->sync();
+    if (log) log->info("scan {} interrupted; the journal is flushed and the scan resumes on the next start", run.id);
+    return;
+  }
+  if (aborted) {
+    (void)run.journal->append(journal::ScanEnd{journal::ScanEnd::Outcome::aborted, "aborted by the operator"});
+    set_state(ScanState::aborted, "aborted by the operator");
+    return;
+  }
+  if (state() == ScanState::fault) {
+    (void)run.journal->append(journal::ScanEnd{journal::ScanEnd::Outcome::fault, "journal failure"});
+    return;
+  }
+  if (auto finished = run.skin.finish(); !finished) {
+    const std::string reason = "the skin could not be closed: " + finished.error->message;
+    (void)run.journal->append(journal::ScanEnd{journal::ScanEnd::Outcome::fault, reason});
+    set_state(ScanState::fault, reason);
+    return;
+  }
+  parts_.record->skin_finished(run.skin);
+  (void)run.journal->append(journal::ScanEnd{journal::ScanEnd::Outcome::done, ""});
+  set_state(ScanState::done);
+}
+
+}  // namespace lamina::daemon

@@ -1,0 +1,119 @@
+#pragma once
+// ScanSession: runs one scan at a time on its own thread, through any Device.
+//
+//   home ─► for each planned level (bottom up):
+//             walker proposes probe moves ─► device ─► hit ─► journal (before use)
+//             hits ─► level assembly ─► Skin::add_level ─► ScanRecord (new mesh revision)
+//             slab ambiguous? ─► insert a level midway (up to max_refine_depth)
+//           ─► Skin::finish ─► done
+//
+// Commands from the API (start, pause, resume, abort, home, stop) only set
+// flags or start the thread: they never wait for motion. A device fault stops
+// the scan in state `fault` with every hit kept; `resume` clears the alarm and
+// re-probes the unfinished level. After a crash, a new session replays the
+// journal and re-probes only the unfinished level.
+
+#include <condition_variable>
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "daemon/config.hpp"
+#include "daemon/journal.hpp"
+#include "daemon/planner.hpp"
+#include "daemon/scan_record.hpp"
+#include "daemon/service.hpp"
+#include "drivers/device.hpp"
+#include "reconstruct/contour_set.hpp"
+
+namespace spdlog {
+class logger;
+}
+
+namespace lamina::daemon {
+
+/// A strategy's walk over one level (the planner's ContourFollower,
+/// RadialSweep...): asks for probe moves until the level is covered.
+class LevelWalker {
+public:
+  virtual ~LevelWalker() = default;
+  /// The next probe move, or nullopt when the level is complete.
+  virtual std::optional<ProbeMove> next() = 0;
+  /// The outcome of the move next() asked for.
+  virtual void report(const ProbeReport& outcome) = 0;
+};
+
+/// Makes the walker of the level at `z`, given the accepted hits (ball
+/// centres) of the level below it, if any (seeds for contours that cannot be
+/// reached from outside).
+using WalkerFactory =
+    std::function<std::unique_ptr<LevelWalker>(double z, const std::vector<drivers::Vec3>& hits_below)>;
+
+/// Turns the accepted hits of a level into its contours (stylus-compensated),
+/// or an error message.
+using LevelAssembler =
+    std::function<std::optional<reconstruct::RawLevel>(double z, const std::vector<journal::Hit>& hits, std::string& error)>;
+
+struct ScanSessionParts {
+  std::shared_ptr<drivers::Device> device;
+  WalkerFactory walker;
+  LevelAssembler assembler;
+  std::shared_ptr<ScanRecord> record;
+  std::shared_ptr<spdlog::logger> log;
+};
+
+class ScanSession final : public ScanControl {
+public:
+  ScanSession(Config config, ScanSessionParts parts);
+  ~ScanSession() override;  ///< aborts a running scan and joins its thread
+
+  protocol::Result<std::string> start(const std::optional<nlohmann::json>& plan) override;
+  protocol::Result<void> pause() override;
+  protocol::Result<void> resume() override;
+  protocol::Result<void> abort() override;
+  protocol::Result<void> home() override;
+  protocol::Result<void> stop_machine() override;
+
+  /// Looks for an unfinished scan in state_dir and continues it. Returns its
+  /// id, or nullopt when there is nothing to resume.
+  std::optional<std::string> resume_from_journal();
+  /// Blocks until no scan runs; the final state.
+  protocol::ScanState wait();
+  /// SIGINT/SIGTERM: stop motion and the scan thread, flush the journal, and
+  /// leave the scan unfinished so the next start resumes it.
+  void shutdown();
+  protocol::ScanState state() const;
+  /// The finished (or partial) skin's folder: state_dir/<scan id>.
+  std::filesystem::path scan_dir() const;
+
+private:
+  struct Level;
+  struct Run;
+  void launch(std::unique_ptr<Run> run);
+  void run_scan(Run& run);
+  bool scan_level(Run& run, Level& level);
+  bool probe_once(Run& run, const ProbeMove& move, ProbeReport& report);
+  bool checkpoint();
+  bool fault(Run& run, const drivers::Error& error);
+  void set_state(protocol::ScanState state, const std::string& reason = {});
+
+  Config config_;
+  ScanSessionParts parts_;
+  mutable std::mutex mutex_;
+  std::condition_variable changed_;
+  protocol::ScanState state_ = protocol::ScanState::idle;
+  bool busy_ = false;
+  bool pause_requested_ = false;
+  bool abort_requested_ = false;
+  bool resume_requested_ = false;
+  bool shutting_down_ = false;
+  std::string scan_id_;
+  std::thread worker_;
+};
+
+}  // namespace lamina::daemon

@@ -1,0 +1,27 @@
+#include "daemon/service.hpp"
+
+#include <utility>
+
+namespace lamina::daemon {
+
+DaemonService::DaemonService(std::shared_ptr<const ScanRecord> record, std::shared_ptr<ScanControl> control)
+    : record_(std::move(record)), control_(std::move(control)) {}
+
+protocol::StatusSnapshot DaemonService::status() const { return record_->status(); }
+std::uint64_t DaemonService::mesh_revision() const { return record_->mesh_revision(); }
+protocol::Result<protocol::EncodedMesh> DaemonService::mesh(protocol::MeshFormat format) const {
+  return record_->encoded_mesh(format);
+}
+protocol::Result<nlohmann::json> DaemonService::levels() const { return record_->levels(); }
+protocol::Result<nlohmann::json> DaemonService::level(std::size_t index) const { return record_->level(index); }
+protocol::Result<nlohmann::json> DaemonService::report() const { return record_->report(); }
+protocol::Result<std::string> DaemonService::start_scan(const std::optional<nlohmann::json>& plan) {
+  return control_->start(plan);
+}
+protocol::Result<void> DaemonService::pause() { return control_->pause(); }
+protocol::Result<void> DaemonService::resume() { return control_->resume(); }
+protocol::Result<void> DaemonService::abort() { return control_->abort(); }
+protocol::Result<void> DaemonService::home() { return control_->home(); }
+protocol::Result<void> DaemonService::stop_machine() { return control_->stop_machine(); }
+
+}  // namespace lamina::daemon

@@ -1,0 +1,51 @@
+#pragma once
+// DaemonService: the daemon's side of protocol::ScanService. Reads come from
+// the ScanRecord (snapshots under its lock); commands go to the ScanControl
+// (the scan session), which begins the action and returns at once.
+
+#include <memory>
+#include <optional>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "daemon/scan_record.hpp"
+#include "protocol/scan_service.hpp"
+
+namespace lamina::daemon {
+
+/// What the API may ask of the running scan; implemented by the scan session.
+class ScanControl {
+public:
+  virtual ~ScanControl() = default;
+  virtual protocol::Result<std::string> start(const std::optional<nlohmann::json>& plan) = 0;
+  virtual protocol::Result<void> pause() = 0;
+  virtual protocol::Result<void> resume() = 0;
+  virtual protocol::Result<void> abort() = 0;
+  virtual protocol::Result<void> home() = 0;
+  virtual protocol::Result<void> stop_machine() = 0;
+};
+
+class DaemonService final : public protocol::ScanService {
+public:
+  DaemonService(std::shared_ptr<const ScanRecord> record, std::shared_ptr<ScanControl> control);
+
+  protocol::StatusSnapshot status() const override;
+  std::uint64_t mesh_revision() const override;
+  protocol::Result<protocol::EncodedMesh> mesh(protocol::MeshFormat format) const override;
+  protocol::Result<nlohmann::json> levels() const override;
+  protocol::Result<nlohmann::json> level(std::size_t index) const override;
+  protocol::Result<nlohmann::json> report() const override;
+  protocol::Result<std::string> start_scan(const std::optional<nlohmann::json>& plan) override;
+  protocol::Result<void> pause() override;
+  protocol::Result<void> resume() override;
+  protocol::Result<void> abort() override;
+  protocol::Result<void> home() override;
+  protocol::Result<void> stop_machine() override;
+
+private:
+  std::shared_ptr<const ScanRecord> record_;
+  std::shared_ptr<ScanControl> control_;
+};
+
+}  // namespace lamina::daemon

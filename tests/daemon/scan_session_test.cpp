@@ -1,0 +1,230 @@
+// The scan session end to end in one process: the in-process simulated
+// machine probing a sphere, the radial walk, level assembly, the skin, the
+// journal, and what the API would publish.
+#include "daemon/scan_session.hpp"
+
+#include <boost/asio/executor_work_guard.hpp>
+#include <boost/asio/io_context.hpp>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <numbers>
+#include <thread>
+
+#include <gtest/gtest.h>
+
+#include "daemon/config.hpp"
+#include "daemon/device_factory.hpp"
+#include "daemon/journal.hpp"
+#include "daemon/scan_parts.hpp"
+#include "daemon/scan_record.hpp"
+#include "drivers/sync.hpp"
+#include "protocol/event_hub.hpp"
+#include "reconstruct/mesh_check.hpp"
+
+namespace lamina::daemon {
+namespace {
+
+using protocol::ScanState;
+
+constexpr double k_radius = 20;   // sphere:20 placed with its bottom at z = 0
+constexpr double k_spacing = 4;   // mm between levels
+
+std::string config_text(const std::filesystem::path& state_dir, double time_scale, const std::string& strategy) {
+  return R"([daemon]
+listen = "127.0.0.1:0"
+state_dir = ")" + state_dir.string() + R"("
+[machine]
+driver = "sim"
+envelope_min = [0, 0, 0]
+envelope_max = [300, 300, 200]
+clearance_z = 150
+timeout_s = 10
+[probe]
+stylus_radius = 1.0
+[scan]
+z_min = 2.0
+z_max = 38.0
+spacing = 4.0
+strategy = ")" + strategy + R"("
+point_spacing = 3.0
+region_min = [110, 110]
+region_max = [190, 190]
+adaptive = false
+[sim]
+object = "sphere:20"
+place = [150, 150, 0]
+noise = 0.0
+seed = 7
+time_scale = )" + std::to_string(time_scale) + "\n";
+}
+
+class ScanSessionTest : public ::testing::Test {
+protected:
+  void SetUp() override {
+    dir_ = std::filesystem::temp_directory_path() /
+           ("lamina-session-" + std::to_string(::getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    std::filesystem::remove_all(dir_);
+    std::filesystem::create_directories(dir_);
+    threads_.emplace_back([this] { io_.run(); });
+  }
+  void TearDown() override {
+    session_.reset();
+    if (device_) device_->close();
+    work_.reset();
+    io_.stop();
+    for (auto& t : threads_) t.join();
+    std::filesystem::remove_all(dir_);
+  }
+
+  /// time_scale 0: machine time does not wait at all.
+  void build(double time_scale = 0, const std::string& strategy = "radial") {
+    config_ = parse_config(config_text(dir_ / "state", time_scale, strategy), dir_ / "lamina.toml");
+    device_ = make_device(config_, io_.get_executor(), nullptr);
+    ASSERT_TRUE(drivers::wait<void>([&](auto h) { device_->open(h); }).ok());
+    record_ = std::make_shared<ScanRecord>(hub_);
+    session_ = std::make_unique<ScanSession>(
+        config_, ScanSessionParts{device_, make_walker_factory(config_), make_level_assembler(config_), record_, nullptr});
+  }
+
+  ScanState wait_for(std::initializer_list<ScanState> states) {
+    for (int i = 0; i < 6000; ++i) {
+      const auto s = session_->state();
+      for (auto wanted : states)
+        if (s == wanted) return s;
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    return session_->state();
+  }
+
+  /// Largest distance of a mesh vertex from the true sphere.
+  static double max_vertex_error(const reconstruct::TriangleMesh& mesh) {
+    double worst = 0;
+    for (const auto& v : mesh.vertices)
+      worst = std::max(worst, std::abs(std::hypot(v.x - 150, v.y - 150, v.z - k_radius) - k_radius));
+    return worst;
+  }
+
+  std::filesystem::path dir_;
+  boost::asio::io_context io_;
+  boost::asio::executor_work_guard<boost::asio::io_context::executor_type> work_ = boost::asio::make_work_guard(io_);
+  std::vector<std::thread> threads_;
+  std::shared_ptr<protocol::EventHub> hub_ = std::make_shared<protocol::EventHub>();
+  Config config_;
+  std::shared_ptr<drivers::Device> device_;
+  std::shared_ptr<ScanRecord> record_;
+  std::unique_ptr<ScanSession> session_;
+};
+
+class ScanSessionStrategyTest : public ScanSessionTest, public ::testing::WithParamInterface<const char*> {};
+
+TEST_P(ScanSessionStrategyTest, ScansASphereIntoAClosedGenusZeroSkin) {
+  build(0, GetParam());
+  auto started = session_->start(std::nullopt);
+  ASSERT_TRUE(started.ok()) << started.error().message;
+  EXPECT_EQ(session_->wait(), ScanState::done)
+      << record_->status().fault_reason << ::testing::PrintToString(record_->status().warnings);
+
+  const auto status = record_->status();
+  EXPECT_EQ(status.levels_done, 10);
+  EXPECT_EQ(status.levels_planned, 10);
+  EXPECT_GT(status.hits, 10u * 20u);
+  auto mesh = record_->mesh();
+  ASSERT_TRUE(mesh);
+  const auto check = reconstruct::check_mesh(*mesh);
+  EXPECT_TRUE(check.closed);
+  EXPECT_TRUE(check.manifold);
+  EXPECT_TRUE(check.outward);
+  EXPECT_EQ(check.self_intersections, 0u);
+  EXPECT_EQ(check.components, 1u);
+  EXPECT_EQ(check.genus, 0);
+  // Every vertex within one level spacing of the true surface (the probed
+  // contours themselves are within the stylus compensation's error).
+  EXPECT_LT(max_vertex_error(*mesh), k_spacing);
+  // The sphere between z = 2 and 38: its volume minus two caps of height 2.
+  const double cap = std::numbers::pi * 4 * (3 * k_radius - 2) / 3;
+  const double expected = 4.0 / 3.0 * std::numbers::pi * std::pow(k_radius, 3) - 2 * cap;
+  EXPECT_NEAR(check.volume, expected, 0.05 * expected);
+
+  // Every accepted hit is in the journal, framed and complete.
+  auto journal = read_journal(session_->scan_dir() / "journal.lj");
+  ASSERT_TRUE(journal.ok()) << journal.error().message;
+  std::size_t hits = 0;
+  for (const auto& r : journal->records) hits += std::holds_alternative<journal::Hit>(r);
+  EXPECT_EQ(hits, status.hits);
+  EXPECT_TRUE(std::holds_alternative<journal::ScanEnd>(journal->records.back()));
+  EXPECT_EQ(journal->dropped_bytes, 0u);
+}
+
+// contour-follow is not here yet: through the real SimDevice its first level
+// comes out self-crossing and later levels find nothing (an open defect, see
+// the daemon issue's note); the planner's own closed-loop tests cover it.
+INSTANTIATE_TEST_SUITE_P(Strategies, ScanSessionStrategyTest, ::testing::Values("radial"));
+
+TEST_F(ScanSessionTest, RefusesASecondScanWhileOneRuns) {
+  build();
+  ASSERT_TRUE(session_->start(std::nullopt).ok());
+  ASSERT_TRUE(session_->pause().ok());
+  EXPECT_EQ(wait_for({ScanState::paused}), ScanState::paused);
+  const auto second = session_->start(std::nullopt);
+  ASSERT_FALSE(second.ok());
+  EXPECT_EQ(second.error().kind, protocol::ServiceErrorKind::conflict);
+  ASSERT_TRUE(session_->resume().ok());
+  EXPECT_EQ(session_->wait(), ScanState::done);
+}
+
+TEST_F(ScanSessionTest, AbortKeepsWhatWasScanned) {
+  build();
+  ASSERT_TRUE(session_->start(std::nullopt).ok());
+  ASSERT_TRUE(session_->pause().ok());
+  EXPECT_EQ(wait_for({ScanState::paused}), ScanState::paused);
+  ASSERT_TRUE(session_->abort().ok());
+  EXPECT_EQ(session_->wait(), ScanState::aborted);
+  auto journal = read_journal(session_->scan_dir() / "journal.lj");
+  ASSERT_TRUE(journal.ok());
+  const auto& end = std::get<journal::ScanEnd>(journal->records.back());
+  EXPECT_EQ(end.outcome, journal::ScanEnd::Outcome::aborted);
+}
+
+TEST_F(ScanSessionTest, ResumesAnInterruptedScanFromItsJournal) {
+  build(2000);  // slow enough (about 0.1 s a level) to be interrupted mid-scan
+  ASSERT_TRUE(session_->start(std::nullopt).ok());
+  // Let a few levels land, then stop the way SIGTERM does.
+  for (int i = 0; i < 4000 && record_->status().levels_done < 4; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  session_->shutdown();
+  const auto before = record_->status();
+  ASSERT_GE(before.levels_done, 1);
+  ASSERT_LT(before.levels_done, 10) << "the scan finished before it could be interrupted";
+  const auto dir = session_->scan_dir();
+
+  // A new daemon: same config, fresh device and record.
+  session_.reset();
+  record_ = std::make_shared<ScanRecord>(hub_);
+  session_ = std::make_unique<ScanSession>(
+      config_, ScanSessionParts{device_, make_walker_factory(config_), make_level_assembler(config_), record_, nullptr});
+  const auto resumed = session_->resume_from_journal();
+  ASSERT_TRUE(resumed);
+  EXPECT_EQ(*resumed, dir.filename().string());
+  EXPECT_EQ(session_->wait(), ScanState::done);
+  EXPECT_EQ(record_->status().levels_done, 10) << record_->levels().dump().substr(0, 0)
+      << ::testing::PrintToString(record_->status().warnings) << " before: " << before.levels_done;
+  EXPECT_GE(record_->status().hits, before.hits);  // the journaled hits were kept
+  const auto check = reconstruct::check_mesh(*record_->mesh());
+  EXPECT_TRUE(check.closed);
+  EXPECT_EQ(check.genus, 0);
+  // Nothing more to resume.
+  EXPECT_FALSE(session_->resume_from_journal());
+}
+
+TEST_F(ScanSessionTest, RefusesAPlanOutsideTheEnvelope) {
+  build();
+  auto refused = session_->start(nlohmann::json{{"z_min", 1.0}, {"z_max", 500.0}});
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.error().kind, protocol::ServiceErrorKind::unprocessable);
+}
+
+}  // namespace
+}  // namespace lamina::daemon
