@@ -321,7 +321,8 @@ TEST_F(ServerTest, StopClosesEverySession) {
   start(options);
   tcp::socket idle = connect_raw();
   EventStream stream(client_, std::nullopt);
-  for (int i = 0; i < 100 && server_->connection_count() < 2; ++i) std::this_thread::sleep_for(10ms);
+  // The upgraded HTTP session may still be counted for a moment after the 101.
+  for (int i = 0; i < 100 && server_->connection_count() != 2; ++i) std::this_thread::sleep_for(10ms);
   EXPECT_EQ(server_->connection_count(), 2u);
   server_->stop();
   EXPECT_THROW(stream.next(), ClientError);
