@@ -29,3 +29,10 @@ lamina_add_executable(lamina-reconstruct
   SOURCES main.cpp
   DEPS lamina_reconstruct nlohmann_json::nlohmann_json
 )
+
+# CGAL's arrangement iterators (used by the 2D booleans in likeness.cpp)
+# downcast list nodes in a way UBSan's vptr check rejects: a CGAL false
+# positive, not ours. Everything else stays fully checked.
+if(LAMINA_SANITIZE MATCHES "undefined")
+  set_source_files_properties(likeness.cpp PROPERTIES COMPILE_OPTIONS -fno-sanitize=vptr)
+endif()

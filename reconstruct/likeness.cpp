@@ -1,3 +1,10 @@
+// GCC 12 at -O1 with the sanitizers sees a false "may be used
+// uninitialized" inside CGAL's Epic_converter (a std::pair of a Line_2); the
+// code is CGAL's, not ours.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
+
 #include "reconstruct/likeness.hpp"
 
 #include <algorithm>

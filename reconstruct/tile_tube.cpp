@@ -51,7 +51,7 @@ double tile_tube(const std::vector<Point2>& lower, double z_lower, std::uint32_t
   auto a_ref = [&](std::size_t i) { return k_lower_vertex | (lower_base + static_cast<std::uint32_t>(i % m)); };
 
   // Band of columns per row around the arc-length correspondence.
-  const std::size_t w = std::max<std::size_t>(options.band, std::max(m, n) / 50 + 2);
+  const std::size_t w = std::max<std::size_t>(options.band, std::max(m, n) / 250 + 2);
   // Scratch reused between calls: the DP grid of a 10,000-point tube is a
   // few MB, and fresh pages for it would cost more than the DP itself.
   thread_local std::vector<std::size_t> lo, hi, offset;

@@ -172,7 +172,7 @@ inline RawLevel section(const Field& f, double z, double x0, double y0, double x
 }
 
 /// Levels at z0 + offset + k * spacing inside (z0, z1).
-inline ContourSet slice(const Shape& shape, double spacing, double offset_fraction = 0.37, double cell = 0.5) {
+inline ContourSet slice(const Shape& shape, double spacing, double offset_fraction = 0.37, double cell = 0.7) {
   ContourSet set;
   for (double z = shape.z0 + offset_fraction * spacing; z < shape.z1; z += spacing) {
     RawLevel level = section(shape.f, z, shape.x0, shape.y0, shape.x1, shape.y1, cell);

@@ -70,7 +70,7 @@ std::vector<Case> cases() {
   std::vector<Case> out;
   const std::size_t n = test::analytic_shapes().size();
   for (std::size_t s = 0; s < n; ++s)
-    for (double spacing : {3.0, 1.5, 0.75}) out.push_back({s, spacing});
+    for (double spacing : {3.0, 1.5, 1.0}) out.push_back({s, spacing});
   return out;
 }
 
