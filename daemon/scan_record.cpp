@@ -261,16 +261,11 @@ void ScanRecord::set_machine_time(double elapsed_s, std::optional<double> remain
 
 protocol::StatusSnapshot ScanRecord::status() const {
   std::lock_guard lock(mutex_);
-  return status_;
-}
-
-json ScanRecord::status_json() const {
-  std::lock_guard lock(mutex_);
-  json j = protocol::to_json(status_);
-  j["machine_time_s"] = machine_time_s_;
-  if (remaining_machine_time_s_) j["remaining_machine_time_s"] = *remaining_machine_time_s_;
-  if (device_position_) j["device_position"] = *device_position_;
-  return j;
+  protocol::StatusSnapshot status = status_;
+  status.extra["machine_time_s"] = machine_time_s_;
+  if (remaining_machine_time_s_) status.extra["remaining_machine_time_s"] = *remaining_machine_time_s_;
+  if (device_position_) status.extra["device_position"] = *device_position_;
+  return status;
 }
 
 std::uint64_t ScanRecord::mesh_revision() const {

@@ -54,7 +54,6 @@ public:
 
   // ---- read by the service (any thread)
   protocol::StatusSnapshot status() const;
-  nlohmann::json status_json() const;
   std::uint64_t mesh_revision() const;
   std::shared_ptr<const reconstruct::TriangleMesh> mesh() const;
   protocol::Result<protocol::EncodedMesh> encoded_mesh(protocol::MeshFormat format) const;

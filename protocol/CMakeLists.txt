@@ -18,6 +18,8 @@ lamina_add_library(lamina_protocol
     lamina::boost
     nlohmann_json::nlohmann_json
     spdlog::spdlog
+  PRIVATE_DEPS
+    lamina_view
 )
 
 lamina_add_executable(laminactl

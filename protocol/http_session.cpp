@@ -134,7 +134,11 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
     const std::string_view path = path_of(target);
     if (!is_events_path(path))
       return refuse(error_response(404, "not_found", "only /api/v1/events is a WebSocket"));
-    AuthDecision decision = authorize(header(http::field::authorization), *context_->tokens, Role::viewer);
+    // Browsers cannot set Authorization on a WebSocket: they offer the token
+    // as a subprotocol "bearer.<token>" beside "lamina.events.v1".
+    std::string authorization = header(http::field::authorization);
+    if (authorization.empty()) authorization = bearer_from_subprotocols(header(http::field::sec_websocket_protocol));
+    AuthDecision decision = authorize(authorization, *context_->tokens, Role::viewer);
     if (decision.refusal) return refuse(std::move(*decision.refusal));
     std::optional<std::uint64_t> since;
     if (const auto text = query_value(target, "since")) {
@@ -147,6 +151,19 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
     stream_.expires_never();
     upgraded_ = true;
     start_websocket_session(std::move(stream_), parser_->release(), since, context_);
+  }
+
+  static std::string bearer_from_subprotocols(std::string_view offered) {
+    constexpr std::string_view k_prefix = "bearer.";
+    while (!offered.empty()) {
+      const auto comma = offered.find(',');
+      std::string_view item = offered.substr(0, comma);
+      offered = comma == std::string_view::npos ? std::string_view{} : offered.substr(comma + 1);
+      while (!item.empty() && item.front() == ' ') item.remove_prefix(1);
+      while (!item.empty() && item.back() == ' ') item.remove_suffix(1);
+      if (item.starts_with(k_prefix)) return "Bearer " + std::string(item.substr(k_prefix.size()));
+    }
+    return {};
   }
 
   std::string header(http::field field) const {

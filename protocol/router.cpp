@@ -1,5 +1,7 @@
 #include "protocol/router.hpp"
 
+#include "protocol/view/assets.hpp"
+
 #include <charconv>
 #include <exception>
 
@@ -192,7 +194,8 @@ Response dispatch(const Request& request, std::string_view path, ScanService& se
 bool is_known_path(std::string_view path) {
   return path == "/status" || path == "/mesh" || path == "/levels" || path.starts_with("/levels/") ||
          path == "/report" || path == "/scan" || path == "/scan/pause" || path == "/scan/resume" ||
-         path == "/scan/abort" || path == "/machine/home" || path == "/machine/stop" || path == "/events";
+         path == "/scan/abort" || path == "/machine/home" || path == "/machine/stop" || path == "/events" ||
+         path == "/whoami";
 }
 
 int hex_digit(char c) {
@@ -281,6 +284,16 @@ bool is_events_path(std::string_view path) { return path == "/api/v1/events"; }
 Response route(const Request& request, ScanService& service, const TokenStore& tokens) {
   try {
     const std::string_view path = path_of(request.target);
+    // The live view's page and assets need no token (its API calls do).
+    if (request.method == "GET" && !path.starts_with(k_prefix)) {
+      if (const auto asset = view::find_asset(path)) {
+        Response response;
+        response.content_type = std::string(asset->content_type);
+        response.headers.emplace_back("Cache-Control", "no-cache");
+        response.body = std::make_shared<const std::string>(asset->bytes);
+        return response;
+      }
+    }
     if (!path.starts_with(k_prefix) || !is_known_path(path.substr(k_prefix.size())))
       return error_response(404, "not_found", "no such endpoint");
     if (request.method != "GET" && request.method != "POST") {
@@ -299,6 +312,10 @@ Response route(const Request& request, ScanService& service, const TokenStore& t
         if (!post_endpoint) return method_not_allowed("GET");
       }
       return *decision.refusal;
+    }
+    if (path.substr(k_prefix.size()) == "/whoami") {
+      if (request.method != "GET") return method_not_allowed("GET");
+      return json_response(200, nlohmann::json{{"role", to_string(*decision.role)}});
     }
     return dispatch(request, path.substr(k_prefix.size()), service);
   } catch (const std::exception& error) {

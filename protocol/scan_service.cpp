@@ -74,6 +74,9 @@ nlohmann::json to_json(const StatusSnapshot& status) {
   };
   if (status.current_level_z_mm) out["current_level_z"] = *status.current_level_z_mm;
   if (!status.fault_reason.empty()) out["fault_reason"] = status.fault_reason;
+  if (status.extra.is_object())
+    for (const auto& [key, value] : status.extra.items())
+      if (!out.contains(key)) out[key] = value;  // the documented fields win
   return out;
 }
 

@@ -94,6 +94,9 @@ struct StatusSnapshot {
   std::uint64_t mesh_revision = 0;           ///< 0: no mesh yet
   std::vector<std::string> warnings;
   std::string fault_reason;                  ///< set when state == fault
+  /// Further fields the daemon shows (machine time, stylus position...),
+  /// merged into the JSON as they are.
+  nlohmann::json extra = nlohmann::json::object();
 };
 nlohmann::json to_json(const StatusSnapshot& status);
 

@@ -29,8 +29,13 @@ class WebSocketSession : public Session, public EventSubscriber, public std::ena
     timeout.idle_timeout = context_->options.ws_idle_timeout;
     timeout.keep_alive_pings = true;
     ws_.set_option(timeout);
-    ws_.set_option(websocket::stream_base::decorator(
-        [](websocket::response_type& response) { response.set(http::field::server, "laminad"); }));
+    // A browser offers "lamina.events.v1" (beside its token): the handshake
+    // must name the one accepted, or the browser drops the connection.
+    const bool offered_v1 = request[http::field::sec_websocket_protocol].find("lamina.events.v1") != beast::string_view::npos;
+    ws_.set_option(websocket::stream_base::decorator([offered_v1](websocket::response_type& response) {
+      response.set(http::field::server, "laminad");
+      if (offered_v1) response.set(http::field::sec_websocket_protocol, "lamina.events.v1");
+    }));
     ws_.read_message_max(context_->options.ws_max_incoming_bytes);
     ws_.async_accept(request, beast::bind_front_handler(&WebSocketSession::on_accept, shared_from_this()));
   }

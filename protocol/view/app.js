@@ -18,6 +18,8 @@ const view = {
   meshLoads: 0,
 };
 window.lamina = view;
+/// Fetch and draw the mesh now, timing it like a mesh event (used by the browser test).
+view.reload = () => { meshEventAt = performance.now(); return loadMesh(); };
 
 // ---- token: from the URL fragment (never sent to the server), kept for this tab only
 function takeToken() {
@@ -178,7 +180,12 @@ function loadMesh() {
       view.meshLoads += 1;
       $('triangles').textContent = String(view.triangles);
       $('revision').textContent = String(revision);
-      if (meshEventAt !== null) { view.lastUpdateMs = performance.now() - meshEventAt; meshEventAt = null; }
+      if (meshEventAt !== null) {
+        // Count the frame that draws it (the GPU upload happens there).
+        await new Promise((resolve) => requestAnimationFrame(() => requestAnimationFrame(resolve)));
+        view.lastUpdateMs = performance.now() - meshEventAt;
+        meshEventAt = null;
+      }
       if (!fitted) fitted = fit();
     } finally {
       meshLoading = null;
@@ -286,8 +293,8 @@ function onError(error) {
 }
 
 async function refreshAll() {
-  await refreshStatus();
-  await Promise.all([refreshLevels(), loadMesh()]);
+  await refreshStatus();   // fetches the mesh too, once there is one (revision > 0)
+  await refreshLevels();
 }
 
 let following = false;   // events and status polling run once per page

@@ -60,9 +60,24 @@ TEST_F(RouterTest, AuthenticationAndRoles) {
   EXPECT_EQ(service_.calls("home"), 1);
 }
 
+TEST_F(RouterTest, ServesTheLiveViewWithoutAToken) {
+  const Response page = call("GET", "/");
+  EXPECT_EQ(page.status, 200);
+  EXPECT_EQ(page.content_type, "text/html; charset=utf-8");
+  EXPECT_NE(page.body->find("/view/app.js"), std::string::npos);
+  EXPECT_EQ(call("GET", "/view/three/three.module.js").status, 200);
+  EXPECT_EQ(call("POST", "/").status, 404);
+}
+
+TEST_F(RouterTest, WhoamiNamesTheTokensRole) {
+  EXPECT_EQ(body_of(call("GET", "/api/v1/whoami", "o-token"))["role"], "operator");
+  EXPECT_EQ(body_of(call("GET", "/api/v1/whoami", "v-token"))["role"], "viewer");
+  EXPECT_EQ(call("GET", "/api/v1/whoami", "").status, 401);
+}
+
 TEST_F(RouterTest, UnknownRoutesAndMethods) {
   EXPECT_EQ(call("GET", "/api/v1/nothing").status, 404);
-  EXPECT_EQ(call("GET", "/").status, 404);
+  EXPECT_EQ(call("GET", "/view/nothing.js").status, 404);
   EXPECT_EQ(call("GET", "/api/v2/status").status, 404);
   const Response wrong_method = call("DELETE", "/api/v1/status");
   EXPECT_EQ(wrong_method.status, 405);
