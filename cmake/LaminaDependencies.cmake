@@ -26,6 +26,10 @@ find_package(CGAL REQUIRED)                            # libcgal-dev
 add_library(lamina_cgal INTERFACE)
 target_link_libraries(lamina_cgal INTERFACE CGAL::CGAL)
 target_compile_definitions(lamina_cgal INTERFACE CGAL_DISABLE_ROUNDING_MATH_CHECK=1)
+# GCC 12 reports maybe-uninitialized from inside CGAL's boost::optional code
+# (e.g. Point_inside_vertical_ray_cast) once sanitizers change inlining; the
+# warning is not ours to fix and -Werror would stop the build on it.
+target_compile_options(lamina_cgal INTERFACE $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>)
 add_library(lamina::cgal ALIAS lamina_cgal)
 
 if(LAMINA_TESTS)
