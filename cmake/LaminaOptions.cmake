@@ -19,6 +19,12 @@ if(LAMINA_SANITIZE)
     endif()
   endforeach()
   add_compile_options(-fsanitize=${LAMINA_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  # The sanitizers change GCC 12's inlining enough that it reports
+  # maybe-uninitialized inside libstdc++ (std::regex's std::function) and
+  # CGAL; the warning stays on, and fatal, in the ordinary -Werror build.
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    add_compile_options(-Wno-maybe-uninitialized)
+  endif()
   add_link_options(-fsanitize=${LAMINA_SANITIZE})
 endif()
 
