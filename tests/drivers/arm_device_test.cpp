@@ -39,7 +39,10 @@ std::string temp_link() {
 
 class ArmSim {
 public:
-  explicit ArmSim(const std::string& faults, double from, double to, double step) {
+  /// `faults_on` false: the faults wait until the test sets
+  /// control->faults_enabled (so a slow start cannot meet them first).
+  explicit ArmSim(const std::string& faults, double from, double to, double step, bool faults_on = true) {
+    control->faults_enabled = faults_on;
     link_ = temp_link();
     sim::PartOptions po;
     po.place = sim::Vec3{150, 150, 0};
@@ -170,9 +173,12 @@ TEST(ArmDevice, ADropoutEndsTheStreamAndTheStreamResumesAfterwards) {
 }
 
 TEST(ArmDevice, ReconnectsWhenThePortComesBack) {
-  ArmSim sim("disconnect-after=2,reconnect-after=3", 10, 10, 1);  // machine s; time scale 10
+  // Machine seconds at time scale 10; the link goes down as soon as the
+  // faults are switched on, once the driver is open and streaming.
+  ArmSim sim("disconnect-after=0.1,reconnect-after=3", 10, 10, 1, false);
   Driver d(sim.link());
   ASSERT_TRUE(d.open());
+  sim.control->faults_enabled = true;
   auto ended = d.stream(10s);
   ASSERT_TRUE(ended.has_value());
   ASSERT_FALSE(*ended);

@@ -55,9 +55,9 @@ TEST(Skin, PartialSkinIsOpenOnlyAtItsEndsAndFinishCloses) {
     const MeshCheck check = check_mesh(skin.mesh());
     if (added >= 2) {
       // One boundary loop per contour of the two end levels.
-      const auto& first = skin.report().levels.front();
-      const auto& last = skin.report().levels.back();
-      EXPECT_EQ(check.boundary_loops, first.contours + last.contours) << "after " << added << " levels";
+      // report() returns by value: keep it alive while reading from it.
+      const SkinReport report = skin.report();
+      EXPECT_EQ(check.boundary_loops, report.levels.front().contours + report.levels.back().contours) << "after " << added << " levels";
       EXPECT_TRUE(check.manifold);
       EXPECT_TRUE(check.oriented);
     }
