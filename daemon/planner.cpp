@@ -161,8 +161,9 @@ std::optional<ProbeMove> ContourFollower::make_move(Point2 start, Point2 target,
   Vec3 t = o_.frame.to_machine(target, z_);
   if (!o_.envelope.contains(s) || !clip_to_envelope(o_.envelope, s, t)) return std::nullopt;
   if (lift) {
-    if (have_last_) {
-      Vec3 up = last_;
+    if (!exit_.empty()) {
+      for (const auto& p : exit_) move.travel.push_back(o_.frame.to_machine(p, z_));
+      Vec3 up = move.travel.back();
       up.z = o_.clearance_z;
       move.travel.push_back(up);
     }
@@ -175,6 +176,7 @@ std::optional<ProbeMove> ContourFollower::make_move(Point2 start, Point2 target,
   move.direction = unit(target - start);
   for (const auto& p : move.travel)
     if (!o_.envelope.contains(p)) return std::nullopt;
+  if (lift) exit_.clear();  // used: the stylus leaves by it
   return move;
 }
 
@@ -224,12 +226,10 @@ void ContourFollower::plan_follow_probe() {
   pending_dir_ = unit(target - start);
   const Point2 retract = last + o_.retract * normal_;
   const Vec3 r = o_.frame.to_machine(retract, z_);
-  // Turning away from the material means a concave corner: a straight move
-  // to the next start could cut through the wall ahead, so go over it at
-  // clearance height, rising from the retract point.
-  const bool over = turn_ < 0 && o_.envelope.contains(r);
-  if (over) last_ = r, have_last_ = true;
-  auto m = make_move(start, target, over);
+  // From the retract point to the next start is the guarded leg: at a
+  // concave corner it meets the wall ahead and reports "blocked", and the
+  // next try turns further out.
+  auto m = make_move(start, target, false);
   if (m && o_.envelope.contains(r)) m->travel.insert(m->travel.begin(), r);
   pending_ = std::move(m);
 }
@@ -270,45 +270,45 @@ std::optional<ProbeMove> ContourFollower::next() {
   return std::nullopt;
 }
 
-void ContourFollower::report(const ProbeReport& outcome) {
-  if (outcome.kind == ProbeReport::Kind::touched) last_ = outcome.position, have_last_ = true;
+bool ContourFollower::report(const ProbeReport& outcome) {
   if (phase_ == Phase::seek) {
     const Seed seed = seeds_[next_seed_++];
-    if (outcome.kind != ProbeReport::Kind::touched) return;
+    if (outcome.kind != ProbeReport::Kind::touched) return false;
     const Point2 hit = o_.frame.to_plane(outcome.position);
-    if (near_known_contour(hit)) return;
+    if (near_known_contour(hit)) return false;
     begin_contour(hit, outcome.position, unit(seed.end - seed.start));
-    return;
+    exit_ = {hit - o_.retract * unit(seed.end - seed.start), seed.start};
+    return true;
   }
-  if (phase_ != Phase::follow) return;
+  if (phase_ != Phase::follow) return false;
   if (outcome.kind == ProbeReport::Kind::blocked) {
     // The start was in material: the contour turns toward us (concave
     // corner). Turn the step outward and shorten it.
-    if (++blocks_ > 6) return close_contour(false);
+    if (++blocks_ > 6) return close_contour(false), false;
     turn_ -= std::numbers::pi / 6;  // the material is on the left of travel: turn right
     step_ = std::max(0.25 * o_.point_spacing, 0.5 * step_);
-    return;
+    return false;
   }
   if (outcome.kind == ProbeReport::Kind::missed) {
     // Nothing within search: the contour turns away (convex corner). Turn
     // the step toward the material.
-    if (++misses_ > 6) return close_contour(false);
+    if (++misses_ > 6) return close_contour(false), false;
     turn_ += std::numbers::pi / 6;  // turn left, toward the material
     step_ = std::max(0.25 * o_.point_spacing, 0.5 * step_);
-    return;
+    return false;
   }
   const Point2 hit = o_.frame.to_plane(outcome.position);
   const Point2 previous = current_.back();
   const double moved = distance(hit, previous);
   if (moved < 1e-6) {  // no progress: treat like a miss to turn
-    if (++misses_ > 6) return close_contour(false);
+    if (++misses_ > 6) return close_contour(false), false;
     turn_ += std::numbers::pi / 6;
-    return;
+    return false;
   }
   // Closed? The first hit lies on the step just made.
   if (current_.size() >= 4 && travelled_ > 3 * o_.point_spacing &&
       distance_to_segment(current_.front(), previous, hit) < 0.6 * o_.point_spacing)
-    return close_contour(true);
+    return close_contour(true), false;
   travelled_ += moved;
   const Point2 tangent = unit(hit - previous);
   const Point2 new_normal{tangent.y, -tangent.x};
@@ -325,6 +325,7 @@ void ContourFollower::report(const ProbeReport& outcome) {
   current_.push_back(hit);
   const Vec3 d = o_.frame.to_machine(pending_dir_, 0);
   contours_.back().push_back({outcome.position, d});
+  return true;
 }
 
 std::vector<LevelHit> ContourFollower::hits() const {
@@ -369,9 +370,10 @@ std::optional<ProbeMove> RadialSweep::next() {
   return std::nullopt;
 }
 
-void RadialSweep::report(const ProbeReport& outcome) {
-  if (outcome.kind != ProbeReport::Kind::touched) return;
+bool RadialSweep::report(const ProbeReport& outcome) {
+  if (outcome.kind != ProbeReport::Kind::touched) return false;
   hits_.push_back({outcome.position, o_.frame.to_machine(last_dir_, 0)});
+  return true;
 }
 
 // ---------------------------------------------------------------- trace

@@ -9,7 +9,11 @@
 //    part's footprint (the search region's border), then steps along each
 //    contour by point_spacing, approaching along the in-plane normal predicted
 //    from the last hits, until the contour closes. Contours the border cannot
-//    reach (a hole open from above) are seeded from the level below.
+//    reach (a hole open from above) are seeded from the level below. It
+//    stays at the level's height while on a contour (the approach leg of
+//    each probe is guarded, so a concave corner blocks instead of colliding),
+//    leaves a contour back along its seed line, and rises to clearance only
+//    where that line started.
 //  - RadialSweep (tables, star-shaped parts): rays from the region's border
 //    toward a centre, the first crossing of each ray.
 //  - TraceCoverage (arms): ask for a level, check the traced hits' coverage,
@@ -107,7 +111,7 @@ public:
 
   /// The next move, or nullopt when the level is done.
   std::optional<ProbeMove> next();
-  void report(const ProbeReport& outcome);
+  bool report(const ProbeReport& outcome);  ///< true: the touch is a hit of the level
 
   /// Hits per contour, in probing order (plane coordinates and machine points).
   const std::vector<std::vector<LevelHit>>& contours() const noexcept { return contours_; }
@@ -144,8 +148,13 @@ private:
   Point2 pending_start_{}, pending_dir_{};
   std::size_t probes_ = 0, skipped_ = 0, open_contours_ = 0;
   std::size_t max_hits_ = 0;
-  Vec3 last_{};                  ///< where the stylus is after the last move
-  bool have_last_ = false;
+  /// The way out after a contour: back to its seed touch and along the seed
+  /// line (known free: that probe met nothing before the touch) to where it
+  /// started, the region's border or, for a contour seeded from the level
+  /// below, the point the stylus came down to. The stylus rises to
+  /// clearance only there, never beside the part, where it could be under
+  /// an overhang.
+  std::vector<Point2> exit_;
 };
 
 /// Radial sweep on one level: rays from the border of the region toward its
@@ -154,7 +163,7 @@ class RadialSweep {
 public:
   RadialSweep(double z, WalkOptions options, std::optional<Point2> centre = std::nullopt);
   std::optional<ProbeMove> next();
-  void report(const ProbeReport& outcome);
+  bool report(const ProbeReport& outcome);  ///< true: the touch is a hit of the level
   const std::vector<LevelHit>& hits() const noexcept { return hits_; }
 
 private:

@@ -15,7 +15,7 @@ class PlannerWalker final : public LevelWalker {
 public:
   explicit PlannerWalker(Strategy strategy) : strategy_(std::move(strategy)) {}
   std::optional<ProbeMove> next() override { return strategy_.next(); }
-  void report(const ProbeReport& outcome) override { strategy_.report(outcome); }
+  bool report(const ProbeReport& outcome) override { return strategy_.report(outcome); }
 
 private:
   Strategy strategy_;

@@ -285,7 +285,20 @@ bool ScanSession::probe_once(Run& run, const ProbeMove& probe_move, ProbeReport&
   };
   while (true) {
     drivers::Result<void> failure{};
-    for (std::size_t i = 0; i < probe_move.travel.size(); ++i) {
+    // A move that starts at clearance height lifts there first straight up
+    // from wherever the last probe left the stylus: a slanted climb from
+    // beside the part could cut through an overhang.
+    if (!probe_move.travel.empty() && probe_move.travel.front().z >= config_.machine.clearance_z - 1e-6) {
+      auto status = drivers::wait<drivers::DeviceStatus>([&](auto handler) { device.query_status(handler); });
+      if (!status) {
+        failure = status.error();
+      } else if (status->position.z < probe_move.travel.front().z - 1e-6) {
+        drivers::Vec3 up = status->position;
+        up.z = probe_move.travel.front().z;
+        if (auto r = move(up); !r) failure = r.error();
+      }
+    }
+    for (std::size_t i = 0; i < probe_move.travel.size() && failure.ok(); ++i) {
       const auto& waypoint = probe_move.travel[i];
       if (i + 1 == probe_move.travel.size() && i > 0) {
         // The last leg approaches the part: guarded, so an unexpected
@@ -351,8 +364,14 @@ bool ScanSession::scan_level(Run& run, Level& level) {
     if (!checkpoint()) return false;
     ProbeReport outcome;
     if (!probe_once(run, *probe_move, outcome)) return false;
-    walker->report(outcome);
-    if (outcome.kind != ProbeReport::Kind::touched) continue;
+    if (parts_.log)
+      parts_.log->trace("level {} probe to ({:.3f}, {:.3f}, {:.3f}): {} at ({:.3f}, {:.3f}, {:.3f})", level.z,
+                        probe_move->target.x, probe_move->target.y, probe_move->target.z,
+                        outcome.kind == ProbeReport::Kind::touched  ? "touched"
+                        : outcome.kind == ProbeReport::Kind::missed ? "missed"
+                                                                    : "blocked",
+                        outcome.position.x, outcome.position.y, outcome.position.z);
+    if (!walker->report(outcome)) continue;
     const auto& d = probe_move->direction;
     const drivers::Vec3 direction{d.x * run.frame.u.x + d.y * run.frame.v.x, d.x * run.frame.u.y + d.y * run.frame.v.y,
                                   d.x * run.frame.u.z + d.y * run.frame.v.z};

@@ -44,8 +44,12 @@ public:
   virtual ~LevelWalker() = default;
   /// The next probe move, or nullopt when the level is complete.
   virtual std::optional<ProbeMove> next() = 0;
-  /// The outcome of the move next() asked for.
-  virtual void report(const ProbeReport& outcome) = 0;
+  /// The outcome of the move next() asked for. True when a touch became a
+  /// hit of the level (journaled, in the order the walker keeps them); a
+  /// touch the walker has no use for (a seed line meeting a contour already
+  /// followed, the touch that closes a contour) is false and stays out of
+  /// the level's hits, so ordered assembly sees each contour once, in order.
+  virtual bool report(const ProbeReport& outcome) = 0;
 };
 
 /// Makes the walker of the level at `z`, given the accepted hits (ball

@@ -158,10 +158,7 @@ TEST_P(ScanSessionStrategyTest, ScansASphereIntoAClosedGenusZeroSkin) {
   EXPECT_EQ(journal->dropped_bytes, 0u);
 }
 
-// contour-follow is not here yet: through the real SimDevice its first level
-// comes out self-crossing and later levels find nothing (an open defect, see
-// the daemon issue's note); the planner's own closed-loop tests cover it.
-INSTANTIATE_TEST_SUITE_P(Strategies, ScanSessionStrategyTest, ::testing::Values("radial"));
+INSTANTIATE_TEST_SUITE_P(Strategies, ScanSessionStrategyTest, ::testing::Values("radial", "contour-follow"));
 
 TEST_F(ScanSessionTest, RefusesASecondScanWhileOneRuns) {
   build();
