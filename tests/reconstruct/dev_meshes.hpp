@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cstddef>
 #include <filesystem>
+#include <ostream>
 #include <string>
 
 #include "reconstruct/mesh_check.hpp"
@@ -22,6 +23,8 @@ struct DevMesh {
   long genus;              ///< read from the data (tests/reconstruct/mesh_check_test.cpp checks it)
   std::size_t components;
 };
+
+inline void PrintTo(const DevMesh& m, std::ostream* os) { *os << m.name; }
 
 inline constexpr DevMesh k_dev_meshes[] = {
     {"sphere966", 0, 1}, {"handle", 0, 1}, {"rotor_small", 1, 1}, {"knot1", 1, 1},
@@ -59,8 +62,9 @@ struct Figures {
 };
 
 /// Slices `original` at `levels` generic levels, reconstructs, checks;
-/// measures the Hausdorff distance when `hausdorff` (to 2% of the spacing).
-inline Figures prove(const TriangleMesh& original, std::size_t levels, bool hausdorff = true) {
+/// measures the Hausdorff distance to `precision` times the level spacing
+/// (0: not measured).
+inline Figures prove(const TriangleMesh& original, std::size_t levels, double precision = 0.02) {
   Figures figures;
   figures.levels = levels;
   const std::vector<double> z = generic_levels(original, levels);
@@ -82,8 +86,8 @@ inline Figures prove(const TriangleMesh& original, std::size_t levels, bool haus
   figures.reconstructed = true;
   figures.check = check_mesh(result.value().mesh);
   figures.ambiguous_slabs = result.value().report.ambiguous_slabs;
-  if (hausdorff && !result.value().mesh.triangles.empty())
-    figures.hausdorff_mm = hausdorff_distance(original, result.value().mesh, 0.02 * figures.spacing_mm);
+  if (precision > 0 && !result.value().mesh.triangles.empty())
+    figures.hausdorff_mm = hausdorff_distance(original, result.value().mesh, precision * figures.spacing_mm);
   return figures;
 }
 

@@ -7,10 +7,15 @@
 // The full 30/60/120 table, with timings: tests/bench/dev_meshes_bench.cpp.
 //
 // Requirements not met yet are listed in k_open_gaps with the figure
-// measured. Such a check is reported as skipped while it still fails, and
-// fails once it passes, so that the list cannot go stale.
+// measured. A case whose only failures are listed gaps is reported as
+// SKIPPED by CTest (never as passed), and a listed gap that passes fails the
+// case, so that the list cannot go stale.
+//
+// The Hausdorff distance is measured to 10% of the spacing here (the
+// benchmark's table: 2%); under the sanitizers the finer bound costs minutes.
 
 #include <cstdio>
+#include <ostream>
 #include <string>
 #include <string_view>
 
@@ -25,6 +30,8 @@ struct Case {
   DevMesh mesh;
   std::size_t levels;
 };
+
+void PrintTo(const Case& c, std::ostream* os) { *os << c.mesh.name << " at " << c.levels << " levels"; }
 
 struct OpenGap {
   std::string_view mesh;
@@ -49,14 +56,15 @@ const OpenGap* open_gap(const Case& c, std::string_view check) {
   return nullptr;
 }
 
+constexpr double k_precision = 0.1;  ///< of the level spacing, for the Hausdorff distance
+
 /// Runs `ok` as the check named `check`: a plain expectation, unless it is an
-/// open gap (then a failure is reported as known, and a pass as stale).
-void require(const Case& c, std::string_view check, bool ok, const std::string& figures) {
+/// open gap (then a failure is collected as known, and a pass fails as stale).
+void require(const Case& c, std::string_view check, bool ok, const std::string& figures, std::string& known) {
   if (const OpenGap* gap = open_gap(c, check)) {
     EXPECT_FALSE(ok) << "open gap closed: remove {" << c.mesh.name << ", " << c.levels << ", " << check
                      << "} from k_open_gaps; now " << figures;
-    if (!ok) std::printf("KNOWN GAP %s/%zu %s: %s (was: %s)\n", c.mesh.name, c.levels, std::string(check).c_str(),
-                         figures.c_str(), std::string(gap->measured).c_str());
+    if (!ok) known += std::string(known.empty() ? "" : "; ") + std::string(check) + " (was: " + std::string(gap->measured) + ")";
     return;
   }
   EXPECT_TRUE(ok) << c.mesh.name << "/" << c.levels << " " << check << ": " << figures;
@@ -67,22 +75,24 @@ class DevMeshProof : public ::testing::TestWithParam<Case> {};
 TEST_P(DevMeshProof, ReconstructionIsClosedManifoldAndCloseToTheOriginal) {
   const Case c = GetParam();
   const TriangleMesh original = load_dev_mesh(c.mesh.name);
-  const Figures f = prove(original, c.levels);
+  const Figures f = prove(original, c.levels, k_precision);
   ASSERT_EQ(f.open_sections, 0u) << "the slicer found open sections: the original is not closed";
   ASSERT_TRUE(f.reconstructed) << f.error;
   const MeshCheck& m = f.check;
   char figures[256];
   std::snprintf(figures, sizeof figures,
                 "closed %d manifold %d outward %d self-intersections %zu genus %ld (true %ld) components %zu, "
-                "H %.3f mm = %.2f h (h %.3f mm), %zu triangles, %.0f ms",
+                "H %.3f mm = %.2f h (to 0.1 h; h %.3f mm), %zu triangles, %.0f ms",
                 m.closed, m.manifold, m.outward, m.self_intersections, m.genus, c.mesh.genus, m.components,
                 f.hausdorff_mm, f.hausdorff_mm / f.spacing_mm, f.spacing_mm, m.triangles, f.reconstruct_ms);
   std::printf("%s/%zu: %s\n", c.mesh.name, c.levels, figures);
 
-  require(c, "surface", m.closed && m.manifold && m.outward && m.self_intersections == 0, figures);
+  std::string known;
+  require(c, "surface", m.closed && m.manifold && m.outward && m.self_intersections == 0, figures, known);
   if (c.levels >= 120 && std::string_view(c.mesh.name) != "femur")
-    require(c, "topology", m.genus == c.mesh.genus && m.components == c.mesh.components, figures);
-  require(c, "hausdorff", f.hausdorff_mm >= 0 && f.hausdorff_mm <= f.spacing_mm, figures);
+    require(c, "topology", m.genus == c.mesh.genus && m.components == c.mesh.components, figures, known);
+  require(c, "hausdorff", f.hausdorff_mm >= 0 && f.hausdorff_mm <= f.spacing_mm, figures, known);
+  if (!known.empty() && !HasFailure()) GTEST_SKIP() << "known gap, not met: " << known << "; now " << figures;
 }
 
 // CI subset, sized for ASan on 2 cores: every mesh at 30 levels; 120 levels

@@ -4,6 +4,7 @@
 // within one level spacing of the true surface.
 #include <algorithm>
 #include <cstdio>
+#include <ostream>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -19,6 +20,8 @@ struct Case {
   std::size_t shape;
   double spacing;
 };
+
+void PrintTo(const Case& c, std::ostream* os) { *os << "shape " << c.shape << " at spacing " << c.spacing << " mm"; }
 
 class ShapeTest : public ::testing::TestWithParam<Case> {};
 

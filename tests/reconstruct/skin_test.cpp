@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <random>
 #include <set>
+#include <string>
 
 #include <gtest/gtest.h>
 
@@ -132,8 +133,12 @@ TEST(Skin, BadInputLeavesTheSkinUnchanged) {
   EXPECT_EQ(lonely.finish().error->code, ErrorCode::kTooFewLevels);
 }
 
-TEST(Skin, ReversedLevelOrderGivesTheMirrorWithTheSameTopology) {
-  for (const char* name : {"pants", "cup", "c_into_ring", "torus_lying", "island_in_hole"}) {
+// One case per shape, so that CTest spreads them over the cores.
+class SkinMirror : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(SkinMirror, ReversedLevelOrderGivesTheMirrorWithTheSameTopology) {
+  {
+    const char* name = GetParam();
     const ContourSet up = test::slice(shape(name), 1.5);
     ContourSet down = up;
     for (RawLevel& level : down.levels) level.z = -level.z;
@@ -155,6 +160,10 @@ TEST(Skin, ReversedLevelOrderGivesTheMirrorWithTheSameTopology) {
     EXPECT_EQ(mirrored.count(TransitionKind::kCroissantDonut), expected.count(TransitionKind::kCroissantDonut)) << name;
   }
 }
+
+INSTANTIATE_TEST_SUITE_P(Shapes, SkinMirror,
+                         ::testing::Values("pants", "cup", "c_into_ring", "torus_lying", "island_in_hole"),
+                         [](const auto& info) { return std::string(info.param); });
 
 TEST(Skin, ReportsTheTransitionsEachShapeImplies) {
   auto kinds = [](const char* name) {
