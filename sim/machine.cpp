@@ -5,7 +5,9 @@
 #include <cstdio>
 #include <numbers>
 #include <optional>
+#include <bit>
 #include <random>
+#include <unordered_map>
 
 #include "drivers/errors.hpp"
 #include "sim/part.hpp"
@@ -127,10 +129,28 @@ struct Machine::Impl {
     const double along = back.x * move.x + back.y * move.y + back.z * move.z;
     return along >= 0 && lateral <= 1e-9;
   }
-  Random random;
+  /// The draws of one probe move come from the seed, the move itself (start
+  /// and target, bit for bit) and how often this same move was made before:
+  /// the same move gives the same hit whatever came before it, so a scan
+  /// that restarts and re-probes a level gets the hits an uninterrupted one
+  /// got, while probing one point again still sees fresh noise.
+  Random random_for_probe(Vec3 target) {
+    std::uint64_t key = splitmix(options.seed);
+    for (double c : {position.x, position.y, position.z, target.x, target.y, target.z})
+      key = splitmix(key ^ std::bit_cast<std::uint64_t>(c));
+    const std::uint32_t repeat = probe_repeats[key]++;
+    return Random(splitmix(key ^ repeat));
+  }
+  static std::uint64_t splitmix(std::uint64_t x) {
+    x += 0x9e3779b97f4a7c15ULL;
+    x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
+    x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
+    return x ^ (x >> 31);
+  }
+  std::unordered_map<std::uint64_t, std::uint32_t> probe_repeats;
 
   Impl(std::shared_ptr<const Part> p, MachineOptions o)
-      : part(std::move(p)), options(std::move(o)), position(options.home_position), random(options.seed) {}
+      : part(std::move(p)), options(std::move(o)), position(options.home_position) {}
 
   double clamp_feed(double feed_mm_per_min) const {
     return std::min(feed_mm_per_min, options.max_feed_mm_per_min) / 60.0;
@@ -263,11 +283,12 @@ drivers::Result<Motion> Machine::probe(Vec3 target, double feed_mm_per_min) {
 
   // A fixed number of draws per probe move, so a seed gives the same hits
   // whatever the options.
-  const double u_false = m.random.uniform();
-  const double u_false_at = m.random.uniform();
-  const double u_miss = m.random.uniform();
-  const auto [n1, n2] = m.random.normal_pair();
-  const auto [n3, n4] = m.random.normal_pair();
+  Random random = m.random_for_probe(target);
+  const double u_false = random.uniform();
+  const double u_false_at = random.uniform();
+  const double u_miss = random.uniform();
+  const auto [n1, n2] = random.normal_pair();
+  const auto [n3, n4] = random.normal_pair();
   (void)n4;
 
   const Vec3 direction = length > 0 ? mul(1.0 / length, path) : Vec3{0, 0, 0};

@@ -28,7 +28,7 @@ struct MachineOptions {
   double stylus_radius_mm = 1.0;
   double noise_sigma_mm = 0.0;        ///< Gaussian noise added to each reported touch
   double pre_travel_mm = 0.0;         ///< trigger lag along the probe direction
-  std::uint64_t seed = 1;             ///< seeds noise and touch faults: same seed, same hits
+  std::uint64_t seed = 1;             ///< seeds noise and touch faults: same seed and same move, same hit
   double max_feed_mm_per_min = 6000;  ///< feeds above are clamped
   double rapid_feed_mm_per_min = 6000;
   double acceleration_mm_per_s2 = 500;
