@@ -171,9 +171,9 @@ void ScanRecord::level_started(double z) {
   hub_->publish(EventType::level_started, {{"level", index}, {"z", z}, {"levels_planned", planned}});
 }
 
-void ScanRecord::add_hits(std::uint64_t count) {
+void ScanRecord::set_hits(std::uint64_t count) {
   std::lock_guard lock(mutex_);
-  status_.hits += count;
+  status_.hits = count;
 }
 
 void ScanRecord::snapshot_skin_locked(const reconstruct::Skin& skin) {

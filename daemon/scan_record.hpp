@@ -41,7 +41,8 @@ public:
   void set_state(protocol::ScanState state, const std::string& reason = {});
   void set_levels_planned(int levels_planned);
   void level_started(double z);
-  void add_hits(std::uint64_t count);
+  /// The scan's accepted hits: its finished levels' and the current level's.
+  void set_hits(std::uint64_t count);
   /// A level went into the skin: snapshot its contours, the skin's mesh and
   /// report; publish level_done, slab and mesh events.
   void level_done(const reconstruct::RawLevel& level, const reconstruct::Skin& skin, bool refined);

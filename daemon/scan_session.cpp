@@ -360,6 +360,11 @@ bool ScanSession::scan_level(Run& run, Level& level) {
   }
   auto walker = parts_.walker(level.z, below);
   std::uint32_t sequence = 0;
+  // The scan's hits are those of its finished levels and of this one: a
+  // level probed again (after a stop, a fault or a restart) counts once.
+  std::uint64_t finished_hits = 0;
+  for (const auto& [z, done] : run.done) finished_hits += done.hits.size();
+  parts_.record->set_hits(finished_hits);
   while (auto probe_move = walker->next()) {
     if (!checkpoint()) return false;
     ProbeReport outcome;
@@ -381,7 +386,7 @@ bool ScanSession::scan_level(Run& run, Level& level) {
       return false;
     }
     level.hits.push_back(hit);
-    parts_.record->add_hits(1);
+    parts_.record->set_hits(finished_hits + level.hits.size());
   }
   (void)run.journal->append(journal::LevelEnd{level.id, static_cast<std::uint32_t>(level.hits.size())});
   return true;
@@ -442,13 +447,13 @@ std::optional<std::string> ScanSession::resume_from_journal() {
         unfinished = r->level;
       } else if (const auto* r = std::get_if<journal::Hit>(&record)) {
         if (auto level = open_levels.find(r->level); level != open_levels.end()) level->second.hits.push_back(*r);
-        ++replayed_hits;
       } else if (const auto* r = std::get_if<journal::LevelEnd>(&record)) {
         auto level = open_levels.find(r->level);
         if (level == open_levels.end()) continue;
         std::string error;
         if (auto raw = parts_.assembler(level->second.z, level->second.hits, error)) {
           if (run->skin.add_level(*raw)) {
+            replayed_hits += level->second.hits.size();
             run->done[level->second.z] = level->second;
             parts_.record->level_done(*raw, run->skin, level->second.refined);
           }
@@ -457,7 +462,7 @@ std::optional<std::string> ScanSession::resume_from_journal() {
         if (unfinished == r->level) unfinished = k_none;
       }
     }
-    parts_.record->add_hits(replayed_hits);
+    parts_.record->set_hits(replayed_hits);
     if (parts_.log)
       parts_.log->info("resuming {}: {} levels from the journal ({} hits, {} bytes of torn tail dropped)", run->id,
                        run->done.size(), replayed_hits, replay.truncated_bytes);
