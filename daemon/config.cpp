@@ -533,9 +533,15 @@ Config parse_config(std::string_view text, const std::filesystem::path& source) 
 
   Table http = section("http");
   config.http.max_body_bytes = static_cast<std::size_t>(http.integer("max_body_bytes", 1 << 20, 1024, 1 << 30));
+  config.http.max_header_bytes = static_cast<std::size_t>(http.integer("max_header_bytes", 16 * 1024, 1024, 1 << 20));
   config.http.max_connections = static_cast<std::size_t>(http.integer("max_connections", 64, 1, 10000));
+  config.http.header_timeout_s = in_range(http, "header_timeout_s", 10, 0.1, 3600);
   config.http.request_timeout_s = in_range(http, "request_timeout_s", 30, 0.1, 3600);
+  config.http.idle_timeout_s = in_range(http, "idle_timeout_s", 60, 0.1, 86400);
+  config.http.write_timeout_s = in_range(http, "write_timeout_s", 60, 0.1, 3600);
   config.http.event_history = static_cast<std::size_t>(http.integer("event_history", 1024, 1, 1000000));
+  config.http.ws_queue_events = static_cast<std::size_t>(http.integer("ws_queue_events", 1024, 16, 1000000));
+  config.http.ws_idle_timeout_s = in_range(http, "ws_idle_timeout_s", 60, 0.1, 86400);
   http.reject_unknown();
 
   Table auth = section("auth");

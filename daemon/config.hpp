@@ -47,9 +47,15 @@ struct DaemonConfig {
 /// [http]: limits of the API server (beside the fixed keys).
 struct HttpConfig {
   std::size_t max_body_bytes = 1 << 20;      ///< larger request bodies get 413
-  std::size_t max_connections = 64;          ///< concurrent clients
-  double request_timeout_s = 30;             ///< idle/read timeout per request
+  std::size_t max_header_bytes = 16 * 1024;  ///< request line + headers; larger gets 431
+  std::size_t max_connections = 64;          ///< concurrent clients (HTTP and WebSocket); beyond, 503
+  double header_timeout_s = 10;              ///< a new connection must send its whole header by then
+  double request_timeout_s = 30;             ///< the whole body must arrive by then after the header
+  double idle_timeout_s = 60;                ///< keep-alive wait for the next request
+  double write_timeout_s = 60;               ///< to write one response (a slow mesh reader is closed)
   std::size_t event_history = 1024;          ///< WebSocket events kept for ?since=N
+  std::size_t ws_queue_events = 1024;        ///< per-client backlog; a client that falls further behind is dropped
+  double ws_idle_timeout_s = 60;             ///< a WebSocket with no traffic (pings answered) this long is closed
 };
 
 struct AuthConfig {

@@ -130,7 +130,14 @@ int main(int argc, char** argv) {
   server_options.port = config.daemon.listen_port;
   server_options.max_body_bytes = config.http.max_body_bytes;
   server_options.max_connections = config.http.max_connections;
-  server_options.body_timeout = std::chrono::milliseconds(static_cast<long>(config.http.request_timeout_s * 1000));
+  const auto ms = [](double s) { return std::chrono::milliseconds(static_cast<long>(s * 1000)); };
+  server_options.max_header_bytes = static_cast<std::uint32_t>(config.http.max_header_bytes);
+  server_options.header_timeout = ms(config.http.header_timeout_s);
+  server_options.body_timeout = ms(config.http.request_timeout_s);
+  server_options.idle_timeout = ms(config.http.idle_timeout_s);
+  server_options.write_timeout = ms(config.http.write_timeout_s);
+  server_options.ws_queue_events = config.http.ws_queue_events;
+  server_options.ws_idle_timeout = ms(config.http.ws_idle_timeout_s);
   lamina::protocol::Server server(io, server_options, service,
                                   std::make_shared<const lamina::protocol::TokenStore>(tokens), hub, log);
   try {

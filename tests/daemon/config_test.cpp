@@ -133,6 +133,28 @@ TEST(Config, RangesAreChecked) {
   expect_error("[http]\nmax_body_bytes = 10\n", "http.max_body_bytes", 2);
 }
 
+TEST(Config, EveryServerLimitIsInTheHttpTable) {
+  const Config config = parse_config(
+      "[http]\nmax_body_bytes = 2048\nmax_header_bytes = 4096\nmax_connections = 8\nheader_timeout_s = 1.5\n"
+      "request_timeout_s = 2\nidle_timeout_s = 3\nwrite_timeout_s = 4\nevent_history = 16\n"
+      "ws_queue_events = 32\nws_idle_timeout_s = 5\n",
+      "t.toml");
+  EXPECT_EQ(config.http.max_body_bytes, 2048u);
+  EXPECT_EQ(config.http.max_header_bytes, 4096u);
+  EXPECT_EQ(config.http.max_connections, 8u);
+  EXPECT_EQ(config.http.header_timeout_s, 1.5);
+  EXPECT_EQ(config.http.request_timeout_s, 2);
+  EXPECT_EQ(config.http.idle_timeout_s, 3);
+  EXPECT_EQ(config.http.write_timeout_s, 4);
+  EXPECT_EQ(config.http.event_history, 16u);
+  EXPECT_EQ(config.http.ws_queue_events, 32u);
+  EXPECT_EQ(config.http.ws_idle_timeout_s, 5);
+  expect_error("[http]\nheader_timeout_s = 0\n", "http.header_timeout_s", 2, "in [0.1, 3600]");
+  expect_error("[http]\nmax_header_bytes = 10\n", "http.max_header_bytes", 2);
+  expect_error("[http]\nws_queue_events = 1\n", "http.ws_queue_events", 2);
+  expect_error("[http]\nidle_timeout = 5\n", "http.idle_timeout", 2);  // unknown key: the unit is in the name
+}
+
 TEST(Config, EnumValuesAreCheckedWithASuggestion) {
   expect_error("[scan]\nstrategy = \"contour_follow\"\n", "scan.strategy", 2, "did you mean 'contour-follow'?");
   expect_error("[machine]\ndriver = \"grbll\"\n", "machine.driver", 2, "did you mean 'grbl'?");
