@@ -2,9 +2,15 @@
 # lamina_<folder>_tests, whose cases CTest lists one by one.
 include(GoogleTest)
 
-# lamina_add_test_binary(FOLDER SOURCES... DEPS ...)
+# lamina_add_test_binary(FOLDER SOURCES... DEPS ... [ASAN_APPEND OPTIONS])
+# ASAN_APPEND: ASan options appended to the caller's ASAN_OPTIONS for these
+# cases only (later options win).
 function(lamina_add_test_binary folder)
-  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "" "ASAN_APPEND" "SOURCES;DEPS" ${ARGN})
+  set(extra)
+  if(ARG_ASAN_APPEND)
+    set(extra ENVIRONMENT_MODIFICATION "ASAN_OPTIONS=string_append::${ARG_ASAN_APPEND}")
+  endif()
   set(target lamina_${folder}_tests)
   add_executable(${target} ${ARG_SOURCES})
   target_link_libraries(${target} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gmock GTest::gtest_main lamina::warnings)
@@ -17,7 +23,7 @@ function(lamina_add_test_binary folder)
     TEST_PREFIX "${folder}."
     DISCOVERY_MODE PRE_TEST
     DISCOVERY_TIMEOUT 60
-    PROPERTIES LABELS "${folder}" TIMEOUT 300)
+    PROPERTIES LABELS "${folder}" TIMEOUT 300 ${extra})
 endfunction()
 
 # lamina_add_scenario(NAME SCRIPT [LABELS ...]): a shell scenario that runs the

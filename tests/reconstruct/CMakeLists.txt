@@ -18,4 +18,10 @@ lamina_add_test_binary(reconstruct
     skin_test.cpp
     degenerate_test.cpp
   DEPS lamina_reconstruct
+  # The geometry is synchronous code: no handler outlives the frame that
+  # made it. CGAL's exact number types keep big stack frames, and ASan's
+  # fake stacks for detect_stack_use_after_return made these cases 4.5 times
+  # slower (femur at 30 levels: 3.9 s -> 17.5 s). The asynchronous code
+  # (drivers, sim, protocol, daemon) keeps the check.
+  ASAN_APPEND detect_stack_use_after_return=0
 )
