@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Journal and resume (DESIGN.md section 5, daemon issue): a simulated
-# contour-follow scan of a sphere is killed with SIGKILL at 20 random moments;
+# contour-follow scan of a sphere (7 levels) is killed with SIGKILL at 20 random moments;
 # each restart of `laminad --once` resumes it from the journal. Then:
 #   - the scan finishes;
 #   - no accepted hit is lost: every hit of a level the journal had closed
@@ -43,9 +43,9 @@ stylus_radius = 1.0
 [scan]
 z_min = 2.0
 z_max = 38.0
-spacing = 4.0
+spacing = 6.0
 strategy = "contour-follow"
-point_spacing = 3.0
+point_spacing = 4.0
 region_min = [110, 110]
 region_max = [190, 190]
 adaptive = true
@@ -62,6 +62,7 @@ EOF
 # journal.py JOURNAL: one line per hit of a closed level, "level seq x y z dx dy dz"
 # (doubles as hex bits), in journal order; the last record that parses ends it.
 # journal.py JOURNAL --ended: exit 0 when the journal holds a ScanEnd.
+# journal.py JOURNAL --progress: the hits of closed levels and of the open one.
 cat >"$work/journal.py" <<'EOF'
 import struct, sys, zlib
 data = open(sys.argv[1], 'rb').read()
@@ -86,6 +87,9 @@ while i + 8 <= len(data):
         ended = True
     i += 8 + length
 if '--ended' in sys.argv: sys.exit(0 if ended else 1)
+if '--progress' in sys.argv:
+    print(sum(len(h) for h in hits.values()))
+    sys.exit(0)
 for level in sorted(closed):
     for h in hits[level]: print(h)
 EOF
@@ -110,20 +114,20 @@ echo "uninterrupted scan: ${took_ms} ms"
 # --- 20 kills at random moments of the same scan ---
 : >"$work/closed-at-kills"
 kills=0
-# A kill lands once this run has grown the journal by a random amount, up to
-# 1/16 of the uninterrupted scan's journal (on average 1/32), so the 20
-# kills spread over the first two thirds of the scan or so: at start-up,
-# between levels and inside them.
-ref_size=$(stat -c %s "$(journal_of "$work/ref-state")")
-span=$((ref_size / 16))
+# Kill k lands once the scan's progress (hits of closed levels plus those of
+# the open one) reaches the k-th of 20 sorted random points of the
+# uninterrupted scan's hits, or at once if a restart is already past it: so
+# the kills spread over the whole scan, at start-up, between and inside
+# levels. A point past the end of the scan is never reached.
+ref_hits=$($PY "$work/journal.py" "$(journal_of "$work/ref-state")" --progress)
+targets=$($PY -c "import random,sys; random.seed(int(sys.argv[1])); print(' '.join(str(t) for t in sorted(random.randrange(int(sys.argv[2])) for _ in range(20))))" "$seed" "$ref_hits")
+echo "kill points (of $ref_hits hits): $targets"
 scan_ended() { local j; j=$(journal_of "$work/state"); [ -n "$j" ] && $PY "$work/journal.py" "$j" --ended; }
-size_now() { local j; j=$(journal_of "$work/state"); [ -n "$j" ] && stat -c %s "$j" || echo 0; }
-for k in $(seq 20); do
+progress() { local j; j=$(journal_of "$work/state"); [ -n "$j" ] && $PY "$work/journal.py" "$j" --progress || echo 0; }
+for target in $targets; do
   scan_ended && break
-  before=$(size_now)
-  grow=$(((RANDOM * 32768 + RANDOM) % span))
   run "$work/state" "$work/out"
-  while alive "$pid" && [ $(($(size_now) - before)) -lt $grow ]; do sleep 0.005; done
+  while alive "$pid" && [ "$(progress)" -lt "$target" ]; do sleep 0.02; done
   if kill -9 "$pid" 2>/dev/null; then kills=$((kills + 1)); fi
   wait "$pid" 2>/dev/null; pid=
   j=$(journal_of "$work/state")
