@@ -210,8 +210,25 @@ void ContourFollower::close_contour(bool closed) {
   if (contours_.back().size() < 3) {
     if (closed) ++open_contours_;
   }
+  if (closed && current_.size() >= 3) seed_from_above(current_);
   current_.clear();
   phase_ = Phase::seek;
+}
+
+void ContourFollower::seed_from_above(const std::vector<Point2>& contour) {
+  // A contour inside this one (a hole open from above, as in a lying torus,
+  // or an island in a hole) cannot be reached from the border. Come down
+  // at the centroid from clearance (the guarded descent stops on the part's
+  // top when the centroid is in material) and probe out toward the contour.
+  Point2 c{0, 0};
+  for (const auto& p : contour) c = c + p;
+  c = (1.0 / static_cast<double>(contour.size())) * c;
+  for (const auto& seed : seeds_)
+    if (seed.from_inside && distance(seed.start, c) < o_.point_spacing) return;  // already tried here
+  const Point2 toward = contour.front();
+  if (distance(toward, c) < 1e-6) return;
+  const Point2 dir = unit(toward - c);
+  seeds_.push_back({c, toward + (o_.search + o_.approach) * dir, true});
 }
 
 void ContourFollower::plan_follow_probe() {
@@ -326,6 +343,19 @@ bool ContourFollower::report(const ProbeReport& outcome) {
   const Vec3 d = o_.frame.to_machine(pending_dir_, 0);
   contours_.back().push_back({outcome.position, d});
   return true;
+}
+
+std::vector<Vec3> ContourFollower::leave_path() const {
+  std::vector<Vec3> path;
+  for (const auto& p : exit_) path.push_back(o_.frame.to_machine(p, z_));
+  if (!path.empty()) {
+    Vec3 up = path.back();
+    up.z = o_.clearance_z;
+    path.push_back(up);
+  }
+  for (const auto& p : path)
+    if (!o_.envelope.contains(p)) return {};
+  return path;
 }
 
 std::vector<LevelHit> ContourFollower::hits() const {

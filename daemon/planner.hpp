@@ -9,7 +9,9 @@
 //    part's footprint (the search region's border), then steps along each
 //    contour by point_spacing, approaching along the in-plane normal predicted
 //    from the last hits, until the contour closes. Contours the border cannot
-//    reach (a hole open from above) are seeded from the level below. It
+//    reach (a hole open from above) are seeded from the level below, and
+//    from above: a guarded descent at the centroid of each closed contour,
+//    then a probe out toward it. It
 //    stays at the level's height while on a contour (the approach leg of
 //    each probe is guarded, so a concave corner blocks instead of colliding),
 //    leaves a contour back along its seed line, and rises to clearance only
@@ -116,6 +118,10 @@ public:
   /// Hits per contour, in probing order (plane coordinates and machine points).
   const std::vector<std::vector<LevelHit>>& contours() const noexcept { return contours_; }
   std::vector<LevelHit> hits() const;
+  /// Once next() has said the level is done: the moves that take the stylus
+  /// out the way it came in (see exit_), ending at clearance; empty when it
+  /// already stands where rising is free (the border, after a seed line).
+  std::vector<Vec3> leave_path() const;
   std::size_t probes() const noexcept { return probes_; }
   std::size_t skipped_moves() const noexcept { return skipped_; }  ///< moves that would leave the envelope
   std::size_t open_contours() const noexcept { return open_contours_; }  ///< given up before closing
@@ -130,6 +136,7 @@ private:
   bool near_known_contour(const Point2& p) const;
   void begin_contour(const Point2& hit, const Vec3& position, const Point2& direction);
   void close_contour(bool closed);
+  void seed_from_above(const std::vector<Point2>& contour);
   void plan_follow_probe();
 
   double z_;

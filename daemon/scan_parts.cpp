@@ -15,6 +15,10 @@ class PlannerWalker final : public LevelWalker {
 public:
   explicit PlannerWalker(Strategy strategy) : strategy_(std::move(strategy)) {}
   std::optional<ProbeMove> next() override { return strategy_.next(); }
+  std::vector<drivers::Vec3> leave() override {
+    if constexpr (requires { strategy_.leave_path(); }) return strategy_.leave_path();
+    else return {};
+  }
   bool report(const ProbeReport& outcome) override { return strategy_.report(outcome); }
 
 private:

@@ -388,6 +388,18 @@ bool ScanSession::scan_level(Run& run, Level& level) {
     level.hits.push_back(hit);
     parts_.record->set_hits(finished_hits + level.hits.size());
   }
+  // Out the way the walker came in, so the climb to clearance is free (a
+  // hole that narrows upward, an overhang). A refused move here costs no
+  // data: the next level's first move lifts from wherever the stylus is.
+  for (const auto& waypoint : walker->leave()) {
+    auto r = drivers::wait<drivers::Vec3>(
+        [&](auto handler) { parts_.device->move_to(waypoint, config_.machine.travel_feed_mm_per_min, handler); });
+    if (!r) {
+      if (parts_.log) parts_.log->warn("level {}: leaving the part: {}", level.z, r.error().message);
+      (void)drivers::wait<void>([&](auto handler) { parts_.device->clear_alarm(handler); });
+      break;
+    }
+  }
   (void)run.journal->append(journal::LevelEnd{level.id, static_cast<std::uint32_t>(level.hits.size())});
   return true;
 }

@@ -50,6 +50,9 @@ public:
   /// followed, the touch that closes a contour) is false and stays out of
   /// the level's hits, so ordered assembly sees each contour once, in order.
   virtual bool report(const ProbeReport& outcome) = 0;
+  /// After the last move: where to go, in order, so that the climb to the
+  /// next level's clearance starts where it is free (empty: it already is).
+  virtual std::vector<drivers::Vec3> leave() { return {}; }
 };
 
 /// Makes the walker of the level at `z`, given the accepted hits (ball

@@ -190,17 +190,21 @@ TEST(ContourFollower, FollowsARoundedBoxAroundItsConvexCorners) {
   EXPECT_NEAR(area, 42 * 42 - (4 - std::numbers::pi), 0.03 * 42 * 42);
 }
 
-TEST(ContourFollower, TorusSectionHoleIsSeededFromTheLevelBelow) {
+TEST(ContourFollower, TorusSectionHoleIsSeededFromAboveAndFromTheLevelBelow) {
   // A lying torus cut near its middle: an annulus 28 < r < 52 about (150, 150).
   auto annulus = [](Point2 p) {
     const double r = std::hypot(p.x - 150, p.y - 150);
     return r > 28 && r < 52;
   };
   {
+    // Not from the border: found by the descent at the outer contour's
+    // centroid, which is in the hole.
     Oracle oracle{annulus};
     ContourFollower follower(10, options());
     run(follower, oracle);
-    EXPECT_EQ(follower.contours().size(), 1u);  // the hole cannot be reached from outside
+    ASSERT_EQ(follower.contours().size(), 2u);
+    for (const auto& h : follower.contours()[1]) EXPECT_NEAR(radius_about(h.position, {150, 150}), 28, 1e-3);
+    EXPECT_EQ(oracle.collisions, 0u);
   }
   // The level below saw the hole at r = 29.
   std::vector<Point2> hole_below;

@@ -160,6 +160,38 @@ TEST_P(ScanSessionStrategyTest, ScansASphereIntoAClosedGenusZeroSkin) {
 
 INSTANTIATE_TEST_SUITE_P(Strategies, ScanSessionStrategyTest, ::testing::Values("radial", "contour-follow"));
 
+TEST_F(ScanSessionTest, ContourFollowFindsTheHoleOfALyingTorusFromAbove) {
+  // torus:30,10 lying on the table: every level is an annulus, and its hole
+  // is open only from above. Genus 1 needs the hole on every level.
+  std::string text = config_text(dir_ / "state", 0, "contour-follow");
+  auto replace = [&text](const std::string& from, const std::string& to) {
+    const auto at = text.find(from);
+    ASSERT_NE(at, std::string::npos) << from;
+    text.replace(at, from.size(), to);
+  };
+  replace("object = \"sphere:20\"", "object = \"torus:30,10\"");
+  replace("z_min = 2.0\nz_max = 38.0\nspacing = 4.0", "z_min = 1.0\nz_max = 19.0\nspacing = 2.0");
+  replace("region_min = [110, 110]\nregion_max = [190, 190]", "region_min = [100, 100]\nregion_max = [200, 200]");
+  config_ = parse_config(text, dir_ / "lamina.toml");
+  device_ = make_device(config_, io_.get_executor(), nullptr);
+  ASSERT_TRUE(drivers::wait<void>([&](auto h) { device_->open(h); }).ok());
+  record_ = std::make_shared<ScanRecord>(hub_);
+  session_ = std::make_unique<ScanSession>(
+      config_, ScanSessionParts{device_, make_walker_factory(config_), make_level_assembler(config_), record_, nullptr});
+  ASSERT_TRUE(session_->start(std::nullopt).ok());
+  ASSERT_EQ(session_->wait(), ScanState::done)
+      << record_->status().fault_reason << ::testing::PrintToString(record_->status().warnings);
+  auto mesh = record_->mesh();
+  ASSERT_TRUE(mesh);
+  const auto check = reconstruct::check_mesh(*mesh);
+  EXPECT_TRUE(check.closed);
+  EXPECT_TRUE(check.manifold);
+  EXPECT_TRUE(check.outward);
+  EXPECT_EQ(check.self_intersections, 0u);
+  EXPECT_EQ(check.components, 1u);
+  EXPECT_EQ(check.genus, 1);
+}
+
 TEST_F(ScanSessionTest, RefusesASecondScanWhileOneRuns) {
   build();
   ASSERT_TRUE(session_->start(std::nullopt).ok());
