@@ -107,8 +107,10 @@ private:
 /// A driver on its own io_context thread.
 class Driver {
 public:
+  // motion_margin: beyond the move's own time. 3 s by default: under ASan,
+  // with a browser test beside it, the emulator thread can lag a second.
   explicit Driver(const std::string& port, std::chrono::milliseconds reply_timeout = 1000ms,
-                  std::chrono::milliseconds motion_margin = 1000ms) {
+                  std::chrono::milliseconds motion_margin = 3000ms) {
     GrblOptions o;
     o.port = port;
     o.reply_timeout = reply_timeout;

@@ -14,7 +14,7 @@ link=$work/grbl
 "$sim" --object sphere:25 --place 150,150,0 --protocol grbl --pty "$link" --time-scale 50 --log-level off \
   >"$work/ready" &
 sim_pid=$!
-for _ in $(seq 100); do grep -q "serving grbl on $link" "$work/ready" 2>/dev/null && break; sleep 0.05; done
+for _ in $(seq 600); do grep -q "serving grbl on $link" "$work/ready" 2>/dev/null && break; sleep 0.05; done  # 30 s: a loaded ASan start
 grep -q "serving grbl on $link" "$work/ready" || { echo "FAIL: lamina-sim did not announce its link"; exit 1; }
 
 # Each command waits for its reply before the next is typed (motion runs 50x real time).

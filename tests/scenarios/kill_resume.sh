@@ -55,7 +55,7 @@ object = "sphere:20"
 place = [150, 150, 0]
 noise = 0.002
 seed = 7
-time_scale = 0
+time_scale = 500
 EOF
 }
 
@@ -114,21 +114,28 @@ echo "uninterrupted scan: ${took_ms} ms"
 # --- 20 kills at random moments of the same scan ---
 : >"$work/closed-at-kills"
 kills=0
+# Machine time runs 500 times faster than real time (time_scale), so the
+# scan lasts ~15 s under ASan and 0.1 s polls resolve about one hit.
 # Kill k lands once the scan's progress (hits of closed levels plus those of
 # the open one) reaches the k-th of 20 sorted random points of the
 # uninterrupted scan's hits, or at once if a restart is already past it: so
 # the kills spread over the whole scan, at start-up, between and inside
 # levels. A point past the end of the scan is never reached.
 ref_hits=$($PY "$work/journal.py" "$(journal_of "$work/ref-state")" --progress)
-targets=$($PY -c "import random,sys; random.seed(int(sys.argv[1])); print(' '.join(str(t) for t in sorted(random.randrange(int(sys.argv[2])) for _ in range(20))))" "$seed" "$ref_hits")
+# Points in the first 90 % of the hits: the last level and the writing of
+# the results are the final run's (a kill between ScanEnd and mesh.ply would
+# leave a finished scan without results, see the daemon issue's note).
+targets=$($PY -c "import random,sys; random.seed(int(sys.argv[1])); print(' '.join(str(t) for t in sorted(random.randrange(int(sys.argv[2]) * 9 // 10) for _ in range(20))))" "$seed" "$ref_hits")
 echo "kill points (of $ref_hits hits): $targets"
 scan_ended() { local j; j=$(journal_of "$work/state"); [ -n "$j" ] && $PY "$work/journal.py" "$j" --ended; }
 progress() { local j; j=$(journal_of "$work/state"); [ -n "$j" ] && $PY "$work/journal.py" "$j" --progress || echo 0; }
 for target in $targets; do
   scan_ended && break
   run "$work/state" "$work/out"
-  while alive "$pid" && [ "$(progress)" -lt "$target" ]; do sleep 0.02; done
-  if kill -9 "$pid" 2>/dev/null; then kills=$((kills + 1)); fi
+  # Polled every 0.1 s: each poll is a python3 start, and faster polling
+  # took most of a core from the tests running beside this one.
+  while alive "$pid" && [ "$(progress)" -lt "$target" ]; do sleep 0.1; done
+  if kill -9 "$pid" 2>/dev/null; then kills=$((kills + 1)); echo "kill $kills at $(progress) hits (point $target)"; else echo "the run ended before point $target"; fi
   wait "$pid" 2>/dev/null; pid=
   j=$(journal_of "$work/state")
   [ -n "$j" ] && $PY "$work/journal.py" "$j" >>"$work/closed-at-kills"

@@ -30,7 +30,7 @@ grep -q "$operator" "$work/tokens" && fail "the plain token is stored in the tok
 "$server_bin" --tokens "$work/tokens" --levels 8 --level-ms 400 --header-timeout-ms 1000 --idle-timeout-ms 1000 \
   --max-connections 400 --max-body 65536 --history 256 >"$work/server.out" 2>"$work/server.err" &
 server_pid=$!
-for _ in $(seq 50); do grep -q listening "$work/server.out" 2>/dev/null && break; sleep 0.1; done
+for _ in $(seq 300); do grep -q listening "$work/server.out" 2>/dev/null && break; sleep 0.1; done  # 30 s: a loaded ASan start
 port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$work/server.out")
 [ -n "$port" ] || { echo "FAIL: the server did not start"; cat "$work/server.err"; exit 1; }
 url=http://127.0.0.1:$port
