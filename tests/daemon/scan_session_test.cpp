@@ -81,7 +81,10 @@ protected:
 
   /// time_scale 0: machine time does not wait at all.
   void build(double time_scale = 0, const std::string& strategy = "radial") {
-    config_ = parse_config(config_text(dir_ / "state", time_scale, strategy), dir_ / "lamina.toml");
+    build_from(config_text(dir_ / "state", time_scale, strategy));
+  }
+  void build_from(const std::string& text) {
+    config_ = parse_config(text, dir_ / "lamina.toml");
     device_ = make_device(config_, io_.get_executor(), nullptr);
     ASSERT_TRUE(drivers::wait<void>([&](auto h) { device_->open(h); }).ok());
     record_ = std::make_shared<ScanRecord>(hub_);
@@ -97,6 +100,24 @@ protected:
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
     return session_->state();
+  }
+
+  /// The published mesh is a closed, manifold, outward skin free of
+  /// self-intersections, in one piece, of this genus; returns its check.
+  reconstruct::MeshCheck expect_closed_skin(long genus) {
+    auto mesh = record_->mesh();
+    if (!mesh) {
+      ADD_FAILURE() << "no mesh published";
+      return {};
+    }
+    const auto check = reconstruct::check_mesh(*mesh);
+    EXPECT_TRUE(check.closed);
+    EXPECT_TRUE(check.manifold);
+    EXPECT_TRUE(check.outward);
+    EXPECT_EQ(check.self_intersections, 0u);
+    EXPECT_EQ(check.components, 1u);
+    EXPECT_EQ(check.genus, genus);
+    return check;
   }
 
   /// Largest distance of a mesh vertex from the true sphere.
@@ -133,13 +154,7 @@ TEST_P(ScanSessionStrategyTest, ScansASphereIntoAClosedGenusZeroSkin) {
   EXPECT_GT(status.hits, 10u * 20u);
   auto mesh = record_->mesh();
   ASSERT_TRUE(mesh);
-  const auto check = reconstruct::check_mesh(*mesh);
-  EXPECT_TRUE(check.closed);
-  EXPECT_TRUE(check.manifold);
-  EXPECT_TRUE(check.outward);
-  EXPECT_EQ(check.self_intersections, 0u);
-  EXPECT_EQ(check.components, 1u);
-  EXPECT_EQ(check.genus, 0);
+  const auto check = expect_closed_skin(0);
   // Every vertex within one level spacing of the true surface (the probed
   // contours themselves are within the stylus compensation's error).
   EXPECT_LT(max_vertex_error(*mesh), k_spacing);
@@ -172,24 +187,11 @@ TEST_F(ScanSessionTest, ContourFollowFindsTheHoleOfALyingTorusFromAbove) {
   replace("object = \"sphere:20\"", "object = \"torus:30,10\"");
   replace("z_min = 2.0\nz_max = 38.0\nspacing = 4.0", "z_min = 1.0\nz_max = 19.0\nspacing = 2.0");
   replace("region_min = [110, 110]\nregion_max = [190, 190]", "region_min = [100, 100]\nregion_max = [200, 200]");
-  config_ = parse_config(text, dir_ / "lamina.toml");
-  device_ = make_device(config_, io_.get_executor(), nullptr);
-  ASSERT_TRUE(drivers::wait<void>([&](auto h) { device_->open(h); }).ok());
-  record_ = std::make_shared<ScanRecord>(hub_);
-  session_ = std::make_unique<ScanSession>(
-      config_, ScanSessionParts{device_, make_walker_factory(config_), make_level_assembler(config_), record_, nullptr});
+  build_from(text);
   ASSERT_TRUE(session_->start(std::nullopt).ok());
   ASSERT_EQ(session_->wait(), ScanState::done)
       << record_->status().fault_reason << ::testing::PrintToString(record_->status().warnings);
-  auto mesh = record_->mesh();
-  ASSERT_TRUE(mesh);
-  const auto check = reconstruct::check_mesh(*mesh);
-  EXPECT_TRUE(check.closed);
-  EXPECT_TRUE(check.manifold);
-  EXPECT_TRUE(check.outward);
-  EXPECT_EQ(check.self_intersections, 0u);
-  EXPECT_EQ(check.components, 1u);
-  EXPECT_EQ(check.genus, 1);
+  expect_closed_skin(1);
 }
 
 TEST_F(ScanSessionTest, RefusesASecondScanWhileOneRuns) {
