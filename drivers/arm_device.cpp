@@ -8,6 +8,7 @@
 
 #include "drivers/arm_parser.hpp"
 #include "drivers/errors.hpp"
+#include "drivers/logger.hpp"
 #include "drivers/serial_line.hpp"
 
 namespace lamina::drivers {
@@ -18,7 +19,7 @@ struct ArmDevice::Impl : std::enable_shared_from_this<Impl> {
   Impl(asio::any_io_executor executor, ArmOptions options_in, std::shared_ptr<spdlog::logger> log_in)
       : strand(asio::make_strand(executor)),
         options(std::move(options_in)),
-        log(std::move(log_in)),
+        log(logger_or_quiet(std::move(log_in))),
         dropout_timer(strand),
         open_timer(strand),
         reconnect_timer(strand) {}
@@ -59,7 +60,6 @@ struct ArmDevice::Impl : std::enable_shared_from_this<Impl> {
         [weak](const Error& e) {
           if (auto self = weak.lock()) self->lost(e);
         }});
-    if (r) line->async_write("\r\n");
     return r;
   }
 
@@ -240,6 +240,7 @@ void ArmDevice::start_stream(std::function<void(const ArmSample&)> on_sample, Ha
     if (i.ended) return i.later<void>(std::move(ended), make_error(DeviceError::busy, "a stream is already running"));
     i.on_sample = std::move(on_sample);
     i.ended = std::move(ended);
+    i.line->async_write("\r\n");  // lamina-sim's operator starts on it; a real arm ignores it
     i.arm_dropout();
   });
 }

@@ -2,9 +2,10 @@
 // An articulated digitizer arm behind the Device interface (DESIGN.md 4.6):
 // a serial stream of `P <t_ms> <x> <y> <z> <buttons>` lines.
 //
-// open() opens the port, sends a CR LF (lamina-sim's operator starts tracing
-// on the host's first byte; a real arm ignores it) and waits for the first
-// line. start_stream() delivers every sample; the buttons of a delivered
+// open() opens the port and waits for the first line. start_stream() sends a
+// CR LF (lamina-sim's operator starts tracing on the host's first byte, so
+// nothing is traced before the host listens; a real arm ignores it) and
+// delivers every sample from then on; the buttons of a delivered
 // sample are press events (a button held over several samples counts once,
 // on the sample where it went down): bit 0 take point, bit 1 end of level.
 // The stream ends with an error when no sample arrives for

@@ -11,6 +11,7 @@
 
 #include "drivers/errors.hpp"
 #include "drivers/grbl_parser.hpp"
+#include "drivers/logger.hpp"
 #include "drivers/serial_line.hpp"
 
 namespace lamina::drivers {
@@ -48,7 +49,7 @@ struct GrblDevice::Impl : std::enable_shared_from_this<Impl> {
   Impl(asio::any_io_executor executor, GrblOptions options_in, std::shared_ptr<spdlog::logger> log_in)
       : strand(asio::make_strand(executor)),
         options(std::move(options_in)),
-        log(std::move(log_in)),
+        log(logger_or_quiet(std::move(log_in))),
         txn_timer(strand),
         poll_timer(strand),
         banner_timer(strand),

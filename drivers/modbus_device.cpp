@@ -16,6 +16,7 @@
 #include <boost/asio/post.hpp>
 
 #include "drivers/errors.hpp"
+#include "drivers/logger.hpp"
 
 namespace lamina::drivers {
 
@@ -47,7 +48,7 @@ double distance(const Vec3& a, const Vec3& b) noexcept {
 
 struct ModbusDevice::Impl : std::enable_shared_from_this<ModbusDevice::Impl> {
   Impl(boost::asio::any_io_executor executor, ModbusDeviceOptions options, std::shared_ptr<spdlog::logger> log)
-      : executor_(std::move(executor)), options_(std::move(options)), map_(options_.map), log_(std::move(log)) {}
+      : executor_(std::move(executor)), options_(std::move(options)), map_(options_.map), log_(logger_or_quiet(std::move(log))) {}
 
   ~Impl() { free_context(); }
 

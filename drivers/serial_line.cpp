@@ -4,6 +4,7 @@
 #include <boost/asio/write.hpp>
 
 #include "drivers/errors.hpp"
+#include "drivers/logger.hpp"
 
 namespace lamina::drivers {
 
@@ -15,7 +16,7 @@ std::shared_ptr<SerialLine> SerialLine::create(asio::any_io_executor executor, S
 }
 
 SerialLine::SerialLine(asio::any_io_executor executor, SerialLineOptions options, std::shared_ptr<spdlog::logger> log)
-    : executor_(executor), options_(std::move(options)), log_(std::move(log)), port_(executor), line_timer_(executor) {}
+    : executor_(executor), options_(std::move(options)), log_(logger_or_quiet(std::move(log))), port_(executor), line_timer_(executor) {}
 
 Result<void> SerialLine::open(Receiver receiver) {
   close();
