@@ -2,6 +2,7 @@
 
 #include <spdlog/logger.h>
 
+#include "drivers/arm_device.hpp"
 #include "drivers/grbl_device.hpp"
 #include "drivers/modbus_device.hpp"
 #include "sim/fault_spec.hpp"
@@ -52,6 +53,10 @@ std::shared_ptr<drivers::Device> make_device(const Config& config, boost::asio::
                                              std::shared_ptr<spdlog::logger> log) {
   switch (config.machine.driver) {
     case DriverKind::sim:
+      if (config.machine.kind == drivers::MachineKind::arm)
+        throw DeviceSetupError(config.source.string() +
+                               ": machine.kind = \"arm\" with driver = \"sim\": the simulated arm runs as its own "
+                               "process; start `lamina-sim --protocol arm --pty LINK` and use driver = \"arm\"");
       return make_sim(config, executor, log);
     case DriverKind::grbl: {
       drivers::GrblOptions options;
@@ -94,8 +99,12 @@ std::shared_ptr<drivers::Device> make_device(const Config& config, boost::asio::
       options.map.feed_scale = r.feed_counts_per_mm_per_min;
       return std::make_shared<drivers::ModbusDevice>(executor, options, log);
     }
-    case DriverKind::arm:
-      throw DeviceSetupError(config.source.string() + ": machine.driver = \"arm\": the arm driver is not wired into laminad yet");
+    case DriverKind::arm: {
+      drivers::ArmOptions options;
+      options.port = config.machine.serial.device;
+      options.baud = config.machine.serial.baud;
+      return std::make_shared<drivers::ArmDevice>(executor, options, log);
+    }
   }
   throw DeviceSetupError("unknown machine.driver");
 }

@@ -28,31 +28,6 @@
 #include "protocol/event_hub.hpp"
 #include "protocol/server.hpp"
 #include "protocol/tokens.hpp"
-#include "reconstruct/mesh_io.hpp"
-
-namespace {
-
-using namespace lamina;
-
-/// Writes DIR/mesh.ply and DIR/report.json; false (logged) on failure.
-bool write_results(const daemon::ScanRecord& record, const std::filesystem::path& dir, spdlog::logger& log) {
-  std::error_code ec;
-  std::filesystem::create_directories(dir, ec);
-  auto mesh = record.mesh();
-  try {
-    if (mesh) reconstruct::write_mesh_file(*mesh, dir / "mesh.ply");
-    std::ofstream report(dir / "report.json");
-    report << record.report().dump(2) << '\n';
-    if (!report) throw std::runtime_error("cannot write " + (dir / "report.json").string());
-  } catch (const std::exception& e) {
-    log.error("writing results to {}: {}", dir.string(), e.what());
-    return false;
-  }
-  log.info("wrote {} and {}", (dir / "mesh.ply").string(), (dir / "report.json").string());
-  return true;
-}
-
-}  // namespace
 
 int main(int argc, char** argv) {
   using namespace lamina::daemon;
@@ -123,6 +98,7 @@ int main(int argc, char** argv) {
   record->set_device(opened ? "idle" : "disconnected: " + opened.error().message, std::nullopt);
   auto session = std::make_shared<ScanSession>(
       config, ScanSessionParts{device, make_walker_factory(config), make_level_assembler(config), record, log});
+  if (line.once && line.out_dir) session->set_results_dir(*line.out_dir);
   auto service = std::make_shared<DaemonService>(record, session);
 
   lamina::protocol::ServerOptions server_options;
@@ -190,7 +166,11 @@ int main(int argc, char** argv) {
       const auto state = session->state();
       const auto out = line.out_dir ? std::filesystem::path(*line.out_dir) : session->scan_dir();
       if (state == lamina::protocol::ScanState::done) {
-        exit_code = write_results(*record, out, *log) ? 0 : 1;
+        // The session wrote the results before it marked the scan finished.
+        if (!std::filesystem::exists(out / "mesh.ply") || !std::filesystem::exists(out / "report.json")) {
+          log->error("the scan is done but its results are missing from {}", out.string());
+          exit_code = 1;
+        }
       } else {
         log->error("scan ended in state {}{}", lamina::protocol::to_string(state),
                    record->status().fault_reason.empty() ? "" : ": " + record->status().fault_reason);

@@ -32,9 +32,7 @@ std::vector<std::vector<Point2>> seeds_from(const std::vector<drivers::Vec3>& be
   if (below.size() < 3) return {};
   std::vector<LevelHit> hits;
   for (const auto& p : below) hits.push_back({p, {0, 0, 0}});
-  const auto level = assemble_level(hits, frame.level_of(below.front()), frame,
-                                    AssemblyOptions{config.scan.point_spacing, config.scan.gap_factor,
-                                                    config.scan.outlier_distance, 3, true});
+  const auto level = assemble_level(hits, frame.level_of(below.front()), frame, assembly_options(config));
   // Only holes (contours inside an odd number of others) need seeds: the
   // border of the region reaches every outer wall.
   auto inside = [](const Point2& p, const std::vector<Point2>& polygon) {
@@ -60,6 +58,10 @@ std::vector<std::vector<Point2>> seeds_from(const std::vector<drivers::Vec3>& be
 
 }  // namespace
 
+AssemblyOptions assembly_options(const Config& config) {
+  return {config.scan.point_spacing, config.scan.gap_factor, config.scan.outlier_distance, 3, true};
+}
+
 WalkerFactory make_walker_factory(const Config& config) {
   const PlaneFrame frame = make_plane_frame(config.scan.normal).value_or(PlaneFrame{});
   const WalkOptions options = WalkOptions::from(config, frame);
@@ -72,8 +74,7 @@ WalkerFactory make_walker_factory(const Config& config) {
 
 LevelAssembler make_level_assembler(const Config& config) {
   const PlaneFrame frame = make_plane_frame(config.scan.normal).value_or(PlaneFrame{});
-  const AssemblyOptions options{config.scan.point_spacing, config.scan.gap_factor, config.scan.outlier_distance, 3,
-                                true};
+  const AssemblyOptions options = assembly_options(config);
   const double radius = config.probe.stylus_radius;
   return [frame, options, radius](double z, const std::vector<journal::Hit>& hits,
                                   std::string& error) -> std::optional<reconstruct::RawLevel> {

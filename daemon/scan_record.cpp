@@ -1,5 +1,6 @@
 #include "daemon/scan_record.hpp"
 
+#include <fstream>
 #include <utility>
 
 #include "reconstruct/level.hpp"
@@ -136,6 +137,7 @@ void ScanRecord::begin_scan(const std::string& scan_id, int levels_planned) {
   check_.reset();
   encoded_.clear();
   machine_time_s_ = 0;
+  probe_moves_ = touches_ = 0;
   remaining_machine_time_s_.reset();
 }
 
@@ -259,6 +261,12 @@ void ScanRecord::set_machine_time(double elapsed_s, std::optional<double> remain
   remaining_machine_time_s_ = remaining_s;
 }
 
+void ScanRecord::count_probe(bool touched) {
+  std::lock_guard lock(mutex_);
+  ++probe_moves_;
+  touches_ += touched;
+}
+
 protocol::StatusSnapshot ScanRecord::status() const {
   std::lock_guard lock(mutex_);
   protocol::StatusSnapshot status = status_;
@@ -332,8 +340,11 @@ json ScanRecord::report() const {
   reconstruct::SkinReport report;
   json refinements;
   protocol::StatusSnapshot status;
+  json probing;
   {
     std::lock_guard lock(mutex_);
+    // Counted by this daemon process: after a resume, since the resume.
+    probing = {{"probe_moves", probe_moves_}, {"touches", touches_}, {"machine_time_s", machine_time_s_}};
     check = check_;
     report = skin_report_;
     refinements = refinements_;
@@ -345,7 +356,34 @@ json ScanRecord::report() const {
   j["hits"] = status.hits;
   j["refinements"] = refinements;
   j["mesh_revision"] = status.mesh_revision;
+  j["probing"] = probing;
   return j;
+}
+
+std::optional<std::string> write_results(const ScanRecord& record, const std::filesystem::path& dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) return "cannot create " + dir.string() + ": " + ec.message();
+  // The temporary names keep their extension: it picks the mesh format.
+  const auto mesh_tmp = dir / "mesh.tmp.ply", report_tmp = dir / "report.tmp.json";
+  try {
+    if (auto mesh = record.mesh()) {
+      reconstruct::write_mesh_file(*mesh, mesh_tmp);
+      std::filesystem::rename(mesh_tmp, dir / "mesh.ply");
+    }
+    {
+      std::ofstream report(report_tmp);
+      report << record.report().dump(2) << '\n';
+      report.flush();
+      if (!report) throw std::runtime_error("cannot write " + report_tmp.string());
+    }
+    std::filesystem::rename(report_tmp, dir / "report.json");
+  } catch (const std::exception& e) {
+    std::filesystem::remove(mesh_tmp, ec);
+    std::filesystem::remove(report_tmp, ec);
+    return std::string(e.what());
+  }
+  return std::nullopt;
 }
 
 }  // namespace lamina::daemon

@@ -13,6 +13,7 @@
 
 #include <array>
 #include <cstdint>
+#include <filesystem>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -52,6 +53,8 @@ public:
   void warning(const std::string& message);
   void set_device(const std::string& device_state, std::optional<std::array<double, 3>> position);
   void set_machine_time(double elapsed_s, std::optional<double> remaining_s);
+  /// One measuring probe move (a table) or one take-point press (an arm).
+  void count_probe(bool touched);
 
   // ---- read by the service (any thread)
   protocol::StatusSnapshot status() const;
@@ -75,6 +78,7 @@ private:
   mutable std::mutex mutex_;
   protocol::StatusSnapshot status_;
   double machine_time_s_ = 0;
+  std::uint64_t probe_moves_ = 0, touches_ = 0;  ///< by this process (since start or resume)
   std::optional<double> remaining_machine_time_s_;
   std::optional<std::array<double, 3>> device_position_;
   std::map<double, LevelEntry> levels_;  ///< by z
@@ -88,5 +92,10 @@ private:
 /// The skin report as the API and report.json show it, with the mesh's
 /// topology when `check` is given (the finished skin).
 nlohmann::json skin_report_json(const reconstruct::SkinReport& report, const reconstruct::MeshCheck* check);
+
+/// Writes DIR/mesh.ply and DIR/report.json from the record, each through a
+/// temporary file renamed into place, so a kill never leaves a partial
+/// result under the final name. An error message on failure.
+std::optional<std::string> write_results(const ScanRecord& record, const std::filesystem::path& dir);
 
 }  // namespace lamina::daemon

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <ctime>
 #include <map>
 #include <tuple>
@@ -11,6 +12,9 @@
 
 #include <spdlog/logger.h>
 
+#include "daemon/level_assembly.hpp"
+#include "daemon/planner.hpp"
+#include "daemon/scan_parts.hpp"
 #include "drivers/sync.hpp"
 #include "reconstruct/skin.hpp"
 
@@ -63,6 +67,7 @@ struct ScanSession::Run {
   std::map<double, Level> done;          ///< levels in the skin, by z
   std::uint32_t next_refined_id = 0;
   std::chrono::steady_clock::time_point started = std::chrono::steady_clock::now();
+  std::unique_ptr<TraceStream> trace;    ///< arms: the operator's traces
 };
 
 ScanSession::ScanSession(Config config, ScanSessionParts parts) : config_(std::move(config)), parts_(std::move(parts)) {}
@@ -85,6 +90,11 @@ ScanState ScanSession::state() const {
 std::filesystem::path ScanSession::scan_dir() const {
   std::lock_guard lock(mutex_);
   return scan_id_.empty() ? std::filesystem::path() : config_.daemon.state_dir / scan_id_;
+}
+
+void ScanSession::set_results_dir(std::filesystem::path dir) {
+  std::lock_guard lock(mutex_);
+  results_dir_ = std::move(dir);
 }
 
 void ScanSession::set_state(ScanState state, const std::string& reason) {
@@ -354,17 +364,25 @@ bool ScanSession::scan_level(Run& run, Level& level) {
     return false;
   }
   parts_.record->level_started(level.z);
+  // The scan's hits are those of its finished levels and of this one: a
+  // level probed again (after a stop, a fault or a restart) counts once.
+  std::uint64_t finished_hits = 0;
+  for (const auto& [z, done] : run.done) finished_hits += done.hits.size();
+  parts_.record->set_hits(finished_hits);
+  const bool walked = config_.scan.strategy == ScanStrategy::trace ? trace_level(run, level, finished_hits)
+                                                                   : walk_level(run, level, finished_hits);
+  if (!walked) return false;
+  (void)run.journal->append(journal::LevelEnd{level.id, static_cast<std::uint32_t>(level.hits.size())});
+  return true;
+}
+
+bool ScanSession::walk_level(Run& run, Level& level, std::uint64_t finished_hits) {
   std::vector<drivers::Vec3> below;
   if (auto it = run.done.lower_bound(level.z); it != run.done.begin()) {
     for (const auto& hit : std::prev(it)->second.hits) below.push_back(hit.position);
   }
   auto walker = parts_.walker(level.z, below);
   std::uint32_t sequence = 0;
-  // The scan's hits are those of its finished levels and of this one: a
-  // level probed again (after a stop, a fault or a restart) counts once.
-  std::uint64_t finished_hits = 0;
-  for (const auto& [z, done] : run.done) finished_hits += done.hits.size();
-  parts_.record->set_hits(finished_hits);
   while (auto probe_move = walker->next()) {
     if (!checkpoint()) return false;
     ProbeReport outcome;
@@ -376,6 +394,7 @@ bool ScanSession::scan_level(Run& run, Level& level) {
                         : outcome.kind == ProbeReport::Kind::missed ? "missed"
                                                                     : "blocked",
                         outcome.position.x, outcome.position.y, outcome.position.z);
+    parts_.record->count_probe(outcome.kind == ProbeReport::Kind::touched);
     if (!walker->report(outcome)) continue;
     const auto& d = probe_move->direction;
     const drivers::Vec3 direction{d.x * run.frame.u.x + d.y * run.frame.v.x, d.x * run.frame.u.y + d.y * run.frame.v.y,
@@ -400,7 +419,95 @@ bool ScanSession::scan_level(Run& run, Level& level) {
       break;
     }
   }
-  (void)run.journal->append(journal::LevelEnd{level.id, static_cast<std::uint32_t>(level.hits.size())});
+  return true;
+}
+
+bool ScanSession::trace_level(Run& run, Level& level, std::uint64_t finished_hits) {
+  // The operator holds the stylus on the level plane by hand: points within
+  // a quarter of the level spacing (of this refinement depth) belong to it.
+  const double spacing = run.planned.size() >= 2 ? std::abs(run.planned[1] - run.planned[0])
+                                                 : config_.scan.spacing.value_or(config_.scan.point_spacing);
+  const double tolerance = 0.25 * spacing / std::pow(2.0, level.depth);
+  const auto options = assembly_options(config_);
+  TraceCoverage coverage(level.z, config_.scan.point_spacing, config_.scan.gap_factor);
+  if (!run.trace) {
+    run.trace = std::make_unique<TraceStream>(parts_.device);
+    run.trace->start();
+  }
+  if (parts_.log) parts_.log->info("level z={:.3f}: trace it now (points within {:.2f} mm of the plane)", level.z, tolerance);
+  std::uint32_t sequence = 0;
+  char text[256];
+  while (auto request = coverage.next()) {
+    if (request->attempt > 1) {
+      const auto longest = std::max_element(request->thin.begin(), request->thin.end(),
+                                            [](const ThinSpan& a, const ThinSpan& b) { return a.length < b.length; });
+      std::snprintf(text, sizeof text,
+                    "level z=%.3f: %zu thin span(s), the longest %.1f mm from (%.1f, %.1f) to (%.1f, %.1f): trace "
+                    "them again (attempt %d)",
+                    level.z, request->thin.size(), longest->length, longest->from.x, longest->from.y, longest->to.x,
+                    longest->to.y, request->attempt);
+      parts_.record->warning(text);
+    }
+    std::optional<Trace> trace;
+    while (!trace) {
+      if (!checkpoint()) return false;
+      auto next = run.trace->next(std::chrono::milliseconds(100));
+      if (auto* t = std::get_if<Trace>(&next)) {
+        trace = std::move(*t);
+      } else if (auto* e = std::get_if<drivers::Error>(&next)) {
+        if (!fault(run, *e)) return false;
+        run.trace->start();
+      }
+    }
+    if (trace->points.empty()) {  // "end of level" alone: nothing to trace here
+      if (parts_.log) parts_.log->info("level z={:.3f}: the operator reports nothing to trace", level.z);
+      break;
+    }
+    std::vector<double> heights;
+    for (const auto& p : trace->points) heights.push_back(run.frame.level_of(p));
+    std::nth_element(heights.begin(), heights.begin() + heights.size() / 2, heights.end());
+    const double traced_z = heights[heights.size() / 2];
+    if (std::abs(traced_z - level.z) > tolerance) {
+      if (traced_z > level.z) {
+        // The operator has moved on to a later level: keep that trace for it
+        // and take this one as it is.
+        run.trace->put_back(std::move(*trace));
+        if (parts_.log) parts_.log->info("level z={:.3f}: the operator moved on to z={:.3f}", level.z, traced_z);
+        break;
+      }
+      std::snprintf(text, sizeof text, "a trace at z=%.3f (%zu points) matches no level being scanned: ignored",
+                    traced_z, trace->points.size());
+      parts_.record->warning(text);
+      continue;
+    }
+    std::size_t off_plane = 0;
+    for (const auto& p : trace->points) {
+      if (std::abs(run.frame.level_of(p) - level.z) > tolerance) {
+        ++off_plane;
+        continue;
+      }
+      journal::Hit hit{level.id, sequence++, p, {0, 0, 0}};
+      if (auto r = run.journal->append(hit); !r) {  // journaled before it is used
+        set_state(ScanState::fault, r.error().message);
+        return false;
+      }
+      level.hits.push_back(hit);
+    }
+    for (std::size_t i = 0; i < trace->points.size(); ++i) parts_.record->count_probe(true);
+    parts_.record->set_hits(finished_hits + level.hits.size());
+    if (off_plane > 0) {
+      std::snprintf(text, sizeof text, "level z=%.3f: %zu traced point(s) more than %.2f mm off the plane: ignored",
+                    level.z, off_plane, tolerance);
+      parts_.record->warning(text);
+    }
+    std::vector<LevelHit> hits;
+    for (const auto& h : level.hits) hits.push_back({h.position, h.direction});
+    coverage.traced(assemble_level(hits, level.z, run.frame, options));
+  }
+  if (!coverage.accepted() && !level.hits.empty()) {
+    std::snprintf(text, sizeof text, "level z=%.3f: still thin after the operator's traces; it is used as it is", level.z);
+    parts_.record->warning(text);
+  }
   return true;
 }
 
@@ -489,7 +596,7 @@ std::optional<std::string> ScanSession::resume_from_journal() {
 void ScanSession::run_scan(Run& run) {
   auto& log = parts_.log;
   bool planned_abort = false;  // aborted before the first level
-  if (config_.machine.home_on_start) {
+  if (config_.machine.home_on_start && config_.machine.kind != drivers::MachineKind::arm) {
     set_state(ScanState::homing);
     while (true) {
       auto homed = drivers::wait<drivers::Vec3>([&](auto handler) { parts_.device->home(handler); });
@@ -591,9 +698,29 @@ void ScanSession::run_scan(Run& run) {
     set_state(ScanState::fault, reason);
     return;
   }
+  parts_.record->set_machine_time(
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - run.started).count(), 0.0);
   parts_.record->skin_finished(run.skin);
-  (void)run.journal->append(journal::ScanEnd{journal::ScanEnd::Outcome::done, ""});
+  // Done before the results are written, so report.json says so; the
+  // journal's ScanEnd comes after them (a kill in between redoes the finish).
   set_state(ScanState::done);
+  std::vector<std::filesystem::path> result_dirs{run.dir};
+  {
+    std::lock_guard lock(mutex_);
+    if (results_dir_) result_dirs.push_back(*results_dir_);
+  }
+  for (const auto& dir : result_dirs) {
+    if (auto error = write_results(*parts_.record, dir)) {
+      // No ScanEnd: the scan stays unfinished and the next start writes again.
+      const std::string reason = "cannot write the results to " + dir.string() + ": " + *error;
+      if (log) log->error("{}", reason);
+      (void)run.journal->sync();
+      set_state(ScanState::fault, reason);
+      return;
+    }
+    if (log) log->info("wrote {} and {}", (dir / "mesh.ply").string(), (dir / "report.json").string());
+  }
+  (void)run.journal->append(journal::ScanEnd{journal::ScanEnd::Outcome::done, ""});
 }
 
 }  // namespace lamina::daemon

@@ -28,6 +28,7 @@
 #include "daemon/planner.hpp"
 #include "daemon/scan_record.hpp"
 #include "daemon/service.hpp"
+#include "daemon/trace_stream.hpp"
 #include "drivers/device.hpp"
 #include "reconstruct/contour_set.hpp"
 
@@ -97,6 +98,11 @@ public:
   protocol::ScanState state() const;
   /// The finished (or partial) skin's folder: state_dir/<scan id>.
   std::filesystem::path scan_dir() const;
+  /// A finished scan writes mesh.ply and report.json into its scan folder
+  /// and, when set, into `dir` too (`--once --out DIR`), before its journal
+  /// says it is finished: a kill at any moment leaves either an unfinished
+  /// scan that the next start completes, or a finished one with its results.
+  void set_results_dir(std::filesystem::path dir);
 
 private:
   struct Level;
@@ -104,6 +110,8 @@ private:
   void launch(std::unique_ptr<Run> run);
   void run_scan(Run& run);
   bool scan_level(Run& run, Level& level);
+  bool walk_level(Run& run, Level& level, std::uint64_t finished_hits);   ///< tables: probe moves
+  bool trace_level(Run& run, Level& level, std::uint64_t finished_hits);  ///< arms: the operator's traces
   bool probe_once(Run& run, const ProbeMove& move, ProbeReport& report);
   bool checkpoint();
   bool fault(Run& run, const drivers::Error& error);
@@ -120,6 +128,7 @@ private:
   bool resume_requested_ = false;
   bool shutting_down_ = false;
   std::string scan_id_;
+  std::optional<std::filesystem::path> results_dir_;
   std::thread worker_;
 };
 

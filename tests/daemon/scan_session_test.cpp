@@ -6,9 +6,13 @@
 #include <boost/asio/executor_work_guard.hpp>
 #include <boost/asio/io_context.hpp>
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
+#include <future>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <numbers>
 #include <thread>
 
@@ -22,6 +26,8 @@
 #include "drivers/sync.hpp"
 #include "protocol/event_hub.hpp"
 #include "reconstruct/mesh_check.hpp"
+#include "sim/arm_emulator.hpp"
+#include "sim/part.hpp"
 
 namespace lamina::daemon {
 namespace {
@@ -152,6 +158,12 @@ TEST_P(ScanSessionStrategyTest, ScansASphereIntoAClosedGenusZeroSkin) {
   EXPECT_EQ(status.levels_done, 10);
   EXPECT_EQ(status.levels_planned, 10);
   EXPECT_GT(status.hits, 10u * 20u);
+  // Every hit was a touch; some touches are not hits (a seed line meeting a
+  // contour already followed), and some moves miss.
+  const auto probing = record_->report()["probing"];
+  EXPECT_GE(probing["touches"].get<std::uint64_t>(), status.hits);
+  EXPECT_GE(probing["probe_moves"].get<std::uint64_t>(), probing["touches"].get<std::uint64_t>());
+  EXPECT_GT(probing["machine_time_s"].get<double>(), 0.0);
   auto mesh = record_->mesh();
   ASSERT_TRUE(mesh);
   const auto check = expect_closed_skin(0);
@@ -248,6 +260,153 @@ TEST_F(ScanSessionTest, ResumesAnInterruptedScanFromItsJournal) {
   EXPECT_EQ(check.genus, 0);
   // Nothing more to resume.
   EXPECT_FALSE(session_->resume_from_journal());
+}
+
+std::string file_bytes(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+TEST_F(ScanSessionTest, WritesTheResultsBeforeTheJournalSaysTheScanIsFinished) {
+  build();
+  const auto out = dir_ / "out";
+  session_->set_results_dir(out);
+  ASSERT_TRUE(session_->start(std::nullopt).ok());
+  ASSERT_EQ(session_->wait(), ScanState::done);
+  const auto dir = session_->scan_dir();
+  const std::string mesh = file_bytes(out / "mesh.ply");
+  ASSERT_FALSE(mesh.empty());
+  EXPECT_EQ(file_bytes(dir / "mesh.ply"), mesh);
+  EXPECT_FALSE(file_bytes(out / "report.json").empty());
+  EXPECT_FALSE(std::filesystem::exists(out / "mesh.tmp.ply"));
+
+  // A kill while the ScanEnd record was being written: its torn tail is
+  // dropped on restart, and the results are gone too (say the operator
+  // cleared --out). The restart finishes the scan again, with the same mesh.
+  const auto journal = dir / "journal.lj";
+  std::filesystem::resize_file(journal, std::filesystem::file_size(journal) - 1);
+  std::filesystem::remove(out / "mesh.ply");
+  std::filesystem::remove(out / "report.json");
+  session_.reset();
+  record_ = std::make_shared<ScanRecord>(hub_);
+  session_ = std::make_unique<ScanSession>(
+      config_, ScanSessionParts{device_, make_walker_factory(config_), make_level_assembler(config_), record_, nullptr});
+  session_->set_results_dir(out);
+  const auto resumed = session_->resume_from_journal();
+  ASSERT_TRUE(resumed);
+  EXPECT_EQ(*resumed, dir.filename().string());
+  EXPECT_EQ(session_->wait(), ScanState::done);
+  EXPECT_EQ(file_bytes(out / "mesh.ply"), mesh);
+  EXPECT_EQ(file_bytes(dir / "mesh.ply"), mesh);
+  auto records = read_journal(journal);
+  ASSERT_TRUE(records.ok());
+  EXPECT_TRUE(std::holds_alternative<journal::ScanEnd>(records->records.back()));
+  EXPECT_FALSE(session_->resume_from_journal());
+}
+
+/// lamina-sim's arm on a pty, in this process: the simulated operator traces
+/// sphere:20 at z = from, from + step, ... <= to.
+class ArmOperator {
+public:
+  ArmOperator(const std::filesystem::path& link, double from, double to, double step) {
+    sim::PartOptions part;
+    part.place = sim::Vec3{150, 150, 0};
+    sim::MachineOptions machine;
+    machine.require_homing = false;
+    machine_ = std::make_unique<sim::Machine>(sim::Part::load("sphere:20", part), machine);
+    options_.pty_link = link.string();
+    options_.from_z_mm = from;
+    options_.to_z_mm = to;
+    options_.step_z_mm = step;
+    options_.time_scale = 20;
+    options_.hand_speed_mm_per_s = 100;
+    options_.point_spacing_mm = 2.0;
+    std::promise<void> ready;
+    auto up = ready.get_future();
+    options_.on_ready = [&ready](const std::string&) { ready.set_value(); };
+    thread_ = std::thread([this] { (void)sim::run_arm_emulator(*machine_, options_, nullptr, stop_); });
+    if (up.wait_for(std::chrono::seconds(30)) != std::future_status::ready) ADD_FAILURE() << "the arm emulator did not come up";
+  }
+  ~ArmOperator() {
+    stop_ = true;
+    thread_.join();
+  }
+
+private:
+  std::unique_ptr<sim::Machine> machine_;
+  sim::ArmEmulatorOptions options_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+std::string arm_config_text(const std::filesystem::path& state_dir, const std::filesystem::path& link) {
+  return R"([daemon]
+listen = "127.0.0.1:0"
+state_dir = ")" + state_dir.string() + R"("
+[machine]
+kind = "arm"
+driver = "arm"
+envelope_min = [0, 0, 0]
+envelope_max = [300, 300, 200]
+clearance_z = 150
+[machine.serial]
+device = ")" + link.string() + R"("
+[probe]
+stylus_radius = 1.0
+[scan]
+z_min = 2.0
+z_max = 38.0
+spacing = 4.0
+strategy = "trace"
+point_spacing = 2.0
+region_min = [110, 110]
+region_max = [190, 190]
+adaptive = false
+)";
+}
+
+TEST_F(ScanSessionTest, TracesASphereWithTheArmIntoAClosedSkin) {
+  const auto link = dir_ / "arm";
+  ArmOperator arm(link, 2, 38, 4);  // the levels the daemon plans
+  build_from(arm_config_text(dir_ / "state", link));
+  ASSERT_TRUE(session_->start(std::nullopt).ok());
+  ASSERT_EQ(session_->wait(), ScanState::done)
+      << record_->status().fault_reason << ::testing::PrintToString(record_->status().warnings);
+  const auto status = record_->status();
+  EXPECT_EQ(status.levels_done, 10);
+  EXPECT_TRUE(status.warnings.empty()) << ::testing::PrintToString(status.warnings);
+  auto mesh = record_->mesh();
+  ASSERT_TRUE(mesh);
+  expect_closed_skin(0);
+  // Hand jitter is 0.02 mm: the traced contours are on the sphere, so the
+  // skin is within the chordal error of a 4 mm spacing.
+  EXPECT_LT(max_vertex_error(*mesh), k_spacing);
+  auto journal = read_journal(session_->scan_dir() / "journal.lj");
+  ASSERT_TRUE(journal.ok()) << journal.error().message;
+  std::size_t hits = 0;
+  for (const auto& r : journal->records) hits += std::holds_alternative<journal::Hit>(r);
+  EXPECT_EQ(hits, status.hits);
+  EXPECT_GT(hits, 10u * 20u);
+}
+
+TEST_F(ScanSessionTest, AnArmOperatorWhoSkipsLevelsLeavesThemOutAndTheRestIsUsed) {
+  // The daemon plans every 4 mm from z = 2; the operator traces every 8 mm
+  // from z = 6. Each skipped level sees the next level's trace, keeps it for
+  // that level and stays empty; the traced ones make a closed skin. (The
+  // daemon waits for the operator: a planned level never traced waits until
+  // the scan is aborted, so the operator here ends on the last planned level.)
+  const auto link = dir_ / "arm";
+  ArmOperator arm(link, 6, 38, 8);
+  build_from(arm_config_text(dir_ / "state", link));
+  ASSERT_TRUE(session_->start(std::nullopt).ok());
+  ASSERT_EQ(session_->wait(), ScanState::done)
+      << record_->status().fault_reason << ::testing::PrintToString(record_->status().warnings);
+  const auto status = record_->status();
+  EXPECT_EQ(status.levels_done, 5);  // z = 6, 14, 22, 30, 38
+  const auto levels = record_->levels();
+  ASSERT_EQ(levels.size(), 5u) << levels.dump();
+  for (std::size_t i = 0; i < levels.size(); ++i) EXPECT_DOUBLE_EQ(levels[i]["z"].get<double>(), 6.0 + 8.0 * i);
+  expect_closed_skin(0);
 }
 
 TEST_F(ScanSessionTest, RefusesAPlanOutsideTheEnvelope) {

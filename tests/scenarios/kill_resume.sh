@@ -122,10 +122,10 @@ kills=0
 # the kills spread over the whole scan, at start-up, between and inside
 # levels. A point past the end of the scan is never reached.
 ref_hits=$($PY "$work/journal.py" "$(journal_of "$work/ref-state")" --progress)
-# Points in the first 90 % of the hits: the last level and the writing of
-# the results are the final run's (a kill between ScanEnd and mesh.ply would
-# leave a finished scan without results, see the daemon issue's note).
-targets=$($PY -c "import random,sys; random.seed(int(sys.argv[1])); print(' '.join(str(t) for t in sorted(random.randrange(int(sys.argv[2]) * 9 // 10) for _ in range(20))))" "$seed" "$ref_hits")
+# Points anywhere in the scan, up to its last hit: a kill after the last
+# level lands while the skin is finished and the results are written, which
+# happens before the journal's ScanEnd, so a restart writes them again.
+targets=$($PY -c "import random,sys; random.seed(int(sys.argv[1])); print(' '.join(str(t) for t in sorted(random.randrange(1, int(sys.argv[2]) + 1) for _ in range(20))))" "$seed" "$ref_hits")
 echo "kill points (of $ref_hits hits): $targets"
 scan_ended() { local j; j=$(journal_of "$work/state"); [ -n "$j" ] && $PY "$work/journal.py" "$j" --ended; }
 progress() { local j; j=$(journal_of "$work/state"); [ -n "$j" ] && $PY "$work/journal.py" "$j" --progress || echo 0; }
