@@ -238,6 +238,18 @@ AssembledLevel assemble_level(const std::vector<LevelHit>& hits, double z, const
     }
 
   for (Chain& chain : closed) {
+    // Near repeats: a hit within a quarter spacing of the one before it along
+    // the contour adds nothing and can fold the polygon back on itself (an
+    // arm's operator pressing "take point" again on the first point).
+    for (std::size_t k = 0; chain.size() > min_points && k < chain.size();) {
+      const Point2& prev = points[chain[(k + chain.size() - 1) % chain.size()]];
+      if (distance(points[chain[k]], prev) < 0.25 * spacing) {
+        chain.erase(chain.begin() + static_cast<std::ptrdiff_t>(k));
+        ++out.duplicates;
+      } else {
+        ++k;
+      }
+    }
     // Spikes: a hit far off the line of its two neighbours.
     for (bool removed = true; removed && chain.size() >= min_points;) {
       removed = false;

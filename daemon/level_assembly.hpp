@@ -47,7 +47,7 @@ struct AssembledLevel {
   double z = 0;
   std::vector<AssembledContour> contours;
   std::size_t hits = 0;           ///< input hits
-  std::size_t duplicates = 0;     ///< merged (closer than 1% of point spacing)
+  std::size_t duplicates = 0;     ///< merged (closer than 1% of point spacing, or than a quarter spacing to the previous hit of their contour)
   std::size_t outliers = 0;       ///< isolated hits, spikes and fragments too short to be a contour
   std::size_t gaps = 0;           ///< contours closed across a gap longer than the threshold
   std::vector<std::string> warnings;

@@ -32,7 +32,8 @@ void TraceStream::start() {
     if (state_->running) return;
     state_->running = true;
     state_->error.reset();
-    state_->current = {};
+    // A trace the operator was making when the stream broke goes on: its
+    // points from before the break are kept.
     generation = ++state_->generation;
   }
   std::weak_ptr<State> weak = state_;

@@ -37,7 +37,8 @@ public:
   TraceStream(const TraceStream&) = delete;
   TraceStream& operator=(const TraceStream&) = delete;
 
-  /// Starts (or restarts, after an error) the device's stream.
+  /// Starts (or restarts, after an error) the device's stream; a restart
+  /// continues the trace in progress.
   void start();
   /// Stops the stream; a trace in progress is dropped.
   void stop();

@@ -308,7 +308,11 @@ TEST_F(ScanSessionTest, WritesTheResultsBeforeTheJournalSaysTheScanIsFinished) {
 /// sphere:20 at z = from, from + step, ... <= to.
 class ArmOperator {
 public:
-  ArmOperator(const std::filesystem::path& link, double from, double to, double step) {
+  /// `faults` start disabled: the test turns them on through `control`.
+  ArmOperator(const std::filesystem::path& link, double from, double to, double step, const std::string& faults = {}) {
+    control->faults_enabled = false;
+    options_.faults = sim::parse_fault_spec(faults);
+    options_.control = control;
     sim::PartOptions part;
     part.place = sim::Vec3{150, 150, 0};
     sim::MachineOptions machine;
@@ -318,7 +322,10 @@ public:
     options_.from_z_mm = from;
     options_.to_z_mm = to;
     options_.step_z_mm = step;
-    options_.time_scale = 20;
+    // 500 lines a second: about what a 115200-baud line carries. Faster, a
+    // loaded ASan reader falls behind and the emulator drops lines (a serial
+    // arm cannot buffer), which is another test.
+    options_.time_scale = 5;
     options_.hand_speed_mm_per_s = 100;
     options_.point_spacing_mm = 2.0;
     std::promise<void> ready;
@@ -331,6 +338,7 @@ public:
     stop_ = true;
     thread_.join();
   }
+  std::shared_ptr<sim::EmulatorControl> control = std::make_shared<sim::EmulatorControl>();
 
 private:
   std::unique_ptr<sim::Machine> machine_;
@@ -406,6 +414,36 @@ TEST_F(ScanSessionTest, AnArmOperatorWhoSkipsLevelsLeavesThemOutAndTheRestIsUsed
   const auto levels = record_->levels();
   ASSERT_EQ(levels.size(), 5u) << levels.dump();
   for (std::size_t i = 0; i < levels.size(); ++i) EXPECT_DOUBLE_EQ(levels[i]["z"].get<double>(), 6.0 + 8.0 * i);
+  expect_closed_skin(0);
+}
+
+TEST_F(ScanSessionTest, AnArmDropoutIsAFaultAndTheScanGoesOnWhenTheOperatorResumes) {
+  const auto link = dir_ / "arm";
+  ArmOperator arm(link, 2, 38, 4, "silence-after=1");
+  build_from(arm_config_text(dir_ / "state", link));
+  ASSERT_TRUE(session_->start(std::nullopt).ok());
+  for (int i = 0; i < 6000 && record_->status().levels_done < 3; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  ASSERT_GE(record_->status().levels_done, 3);
+  arm.control->faults_enabled = true;  // the arm goes quiet mid-scan
+  ASSERT_EQ(wait_for({ScanState::fault, ScanState::done}), ScanState::fault);
+  const auto faulted = record_->status();
+  EXPECT_NE(faulted.fault_reason.find("dropout"), std::string::npos) << faulted.fault_reason;
+  EXPECT_LT(faulted.levels_done, 10);
+  arm.control->faults_enabled = false;  // the cable is back
+  ASSERT_TRUE(session_->resume().ok());
+  ASSERT_EQ(session_->wait(), ScanState::done)
+      << record_->status().fault_reason << ::testing::PrintToString(record_->status().warnings);
+  // No hit taken before the fault was lost. The level traced across the
+  // dropout lost its middle (the simulated operator does not retrace when
+  // asked): it is thin, asked again, and may be refused by the skin, which
+  // says so; the other levels make a closed skin.
+  const auto after = record_->status();
+  EXPECT_GE(after.hits, faulted.hits);
+  EXPECT_GE(after.levels_done, 9) << ::testing::PrintToString(after.warnings);
+  if (after.levels_done < 10) {
+    ASSERT_FALSE(after.warnings.empty());
+    EXPECT_NE(after.warnings.back().find("refused by the skin"), std::string::npos) << after.warnings.back();
+  }
   expect_closed_skin(0);
 }
 
