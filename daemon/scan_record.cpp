@@ -344,7 +344,9 @@ json ScanRecord::report() const {
   {
     std::lock_guard lock(mutex_);
     // Counted by this daemon process: after a resume, since the resume.
-    probing = {{"probe_moves", probe_moves_}, {"touches", touches_}, {"machine_time_s", machine_time_s_}};
+    // elapsed_s is wall time: the machine's on real hardware; a time-scaled
+    // simulator ran `time_scale` times more.
+    probing = {{"probe_moves", probe_moves_}, {"touches", touches_}, {"elapsed_s", machine_time_s_}};
     check = check_;
     report = skin_report_;
     refinements = refinements_;

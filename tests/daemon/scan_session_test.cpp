@@ -163,7 +163,7 @@ TEST_P(ScanSessionStrategyTest, ScansASphereIntoAClosedGenusZeroSkin) {
   const auto probing = record_->report()["probing"];
   EXPECT_GE(probing["touches"].get<std::uint64_t>(), status.hits);
   EXPECT_GE(probing["probe_moves"].get<std::uint64_t>(), probing["touches"].get<std::uint64_t>());
-  EXPECT_GT(probing["machine_time_s"].get<double>(), 0.0);
+  EXPECT_GT(probing["elapsed_s"].get<double>(), 0.0);
   auto mesh = record_->mesh();
   ASSERT_TRUE(mesh);
   const auto check = expect_closed_skin(0);
