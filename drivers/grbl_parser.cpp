@@ -95,6 +95,11 @@ std::optional<Message> parse_status(std::string_view body) {
   }
   if (!st.has_machine_position && has_wpos && has_wco) {
     st.machine_position = {wpos.x + wco.x, wpos.y + wco.y, wpos.z + wco.z};
+    // Two finite numbers can add up to infinity (WPos:1e308 + WCO:1e308):
+    // no machine is there, so the report is garbage, not a position.
+    if (!std::isfinite(st.machine_position.x) || !std::isfinite(st.machine_position.y) ||
+        !std::isfinite(st.machine_position.z))
+      return std::nullopt;
     st.has_machine_position = true;
   }
   return m;

@@ -82,6 +82,13 @@ TEST(GrblParser, AMissedProbeAndWorkPositionsAreUnderstood) {
   EXPECT_EQ(wpos->status.rx_bytes_free, 128);
 }
 
+TEST(GrblParser, AWorkPositionPlusOffsetBeyondADoubleIsBad) {
+  // Found by fuzz_grbl_parser: each number is finite, their sum is not.
+  EXPECT_FALSE(parse_line("<Idle|WPos:1e308,0,0|WCO:1e308,0,0>"));
+  EXPECT_FALSE(parse_line("<Idle|WPos:0,0,-1e308|WCO:0,0,-1e308>"));
+  EXPECT_TRUE(parse_line("<Idle|WPos:1e308,0,0|WCO:-1e308,0,0>"));
+}
+
 TEST(GrblParser, GarbageIsBadAndTheNextLineStillParses) {
   const auto parsed = feed("oj\r\n<Idle|MPos:1.0,2.0>\r\nerror:\r\nALARM:x\r\n[PRB:1,2,3:7]\r\n<Idel|MPos:0,0,0>\r\nok\r\n", 3);
   EXPECT_EQ(parsed.bad, 6u);
