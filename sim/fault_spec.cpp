@@ -51,6 +51,15 @@ double positive(std::string_view item, std::string_view text) {
   return v;
 }
 
+/// The emulators turn the delay into whole microseconds (a long long): a
+/// bound keeps delay=1e308 from overflowing that cast.
+double delay(std::string_view item, std::string_view text) {
+  constexpr double k_max_delay_ms = 3'600'000;  // an hour
+  const double v = positive(item, text);
+  if (v > k_max_delay_ms) throw FaultSpecError("--fault item " + quoted(item) + ": at most 3600000 ms (an hour)");
+  return v;
+}
+
 std::uint64_t count(std::string_view item, std::string_view text) {
   std::uint64_t value = 0;
   const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
@@ -66,7 +75,7 @@ FaultSpec parse_fault_spec(std::string_view spec) {
   static const std::map<std::string_view, Setter> k_items{
       {"drop", [](FaultSpec& f, auto i, auto v) { f.drop_probability = probability(i, v); }},
       {"corrupt", [](FaultSpec& f, auto i, auto v) { f.corrupt_probability = probability(i, v); }},
-      {"delay", [](FaultSpec& f, auto i, auto v) { f.delay_ms = positive(i, v); }},
+      {"delay", [](FaultSpec& f, auto i, auto v) { f.delay_ms = delay(i, v); }},
       {"disconnect-after", [](FaultSpec& f, auto i, auto v) { f.disconnect_after_s = positive(i, v); }},
       {"disconnect-commands", [](FaultSpec& f, auto i, auto v) { f.disconnect_after_commands = count(i, v); }},
       {"reconnect-after", [](FaultSpec& f, auto i, auto v) { f.reconnect_after_s = positive(i, v); }},

@@ -16,7 +16,7 @@
 //   silence-after=N        stop answering after N requests (the link stays up)
 //
 // Probabilities are in [0, 1]; counts are positive integers; times in seconds
-// (or ms for delay) are positive.
+// (or ms for delay, at most an hour) are positive.
 
 #include <cstdint>
 #include <optional>

@@ -18,7 +18,7 @@ TEST(FaultSpec, ParsesACommaList) {
 }
 
 TEST(FaultSpec, NamesTheBadItem) {
-  for (const char* bad : {"drop=2", "drop", "nope=1", "alarm-at=0", "alarm-at=1.5", "delay=-3", "miss=0.1,,"}) {
+  for (const char* bad : {"drop=2", "drop", "nope=1", "alarm-at=0", "alarm-at=1.5", "delay=-3", "delay=1e308", "miss=0.1,,"}) {
     try {
       parse_fault_spec(bad);
       ADD_FAILURE() << "accepted " << bad;
