@@ -39,7 +39,7 @@ constexpr const char* k_usage =
     "Emulates a machine probing the part MESH (an OFF/PLY/STL/OBJ file, or a primitive:\n"
     "sphere:R, box:X,Y,Z, cylinder:R,H, torus:R,r, double-torus:R,r; mm).\n"
     "Prints one line \"lamina-sim: serving PROTOCOL on ENDPOINT\" on stdout when ready,\n"
-    "then serves until SIGINT or SIGTERM.\n"
+    "then serves until SIGINT or SIGTERM, and then prints \"lamina-sim: machine time T s\".\n"
     "\n"
     "  --object MESH          the part (required)\n"
     "  --scale S              scale the part by S (default 1)\n"
@@ -273,6 +273,9 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "lamina-sim: %s\n", e.what());
     return 2;
   }
+  // What the run cost the machine, for whoever timed it (tests/scenarios/e2e_scan.sh).
+  std::printf("lamina-sim: machine time %.3f s\n", machine.machine_time_s());
+  std::fflush(stdout);
   if (!result) {
     std::fprintf(stderr, "lamina-sim: %s\n", result.error().message.c_str());
     return 1;
