@@ -100,6 +100,16 @@ struct GrblDevice::Impl : std::enable_shared_from_this<Impl> {
   void later(Handler<T> h, Result<T> r) {
     asio::post(strand, [h = std::move(h), r = std::move(r)]() mutable { h(std::move(r)); });
   }
+  /// Every error a caller gets names the device, as the Modbus driver's do:
+  /// a fault the daemon reports ("no status report within 1000 ms") must say
+  /// which machine. Messages that already name the port are left alone.
+  template <class T>
+  Handler<T> naming_port(Handler<T> done) const {
+    return [port = options.port, done = std::move(done)](Result<T> r) mutable {
+      if (r || r.error().message.find(port) != std::string::npos) return done(std::move(r));
+      done(Error{r.error().code, "GRBL on " + port + ": " + r.error().message});
+    };
+  }
 
   // --- wire ---------------------------------------------------------------
 
@@ -604,7 +614,7 @@ GrblDevice::~GrblDevice() {
 DeviceInfo GrblDevice::info() const { return {"grbl 1.1 on " + impl_->options.port, MachineKind::table}; }
 
 void GrblDevice::open(Handler<void> done) {
-  impl_->run([done = std::move(done)](Impl& i) mutable {
+  impl_->run([done = impl_->naming_port(std::move(done))](Impl& i) mutable {
     if (i.link != Impl::Link::closed) return i.later<void>(std::move(done), Result<void>{});
     if (auto r = i.open_port(); !r) return i.later<void>(std::move(done), r);
     i.want_open = true;
@@ -627,19 +637,23 @@ void GrblDevice::close() {
 }
 
 void GrblDevice::home(Handler<Vec3> done) {
-  impl_->run([done = std::move(done)](Impl& i) mutable { i.do_home(std::move(done)); });
+  impl_->run([done = impl_->naming_port(std::move(done))](Impl& i) mutable { i.do_home(std::move(done)); });
 }
 
 void GrblDevice::move_to(Vec3 target, double feed, Handler<Vec3> done) {
-  impl_->run([target, feed, done = std::move(done)](Impl& i) mutable { i.do_move(target, feed, std::move(done)); });
+  impl_->run([target, feed, done = impl_->naming_port(std::move(done))](Impl& i) mutable {
+    i.do_move(target, feed, std::move(done));
+  });
 }
 
 void GrblDevice::probe(Vec3 target, double feed, Handler<ProbeOutcome> done) {
-  impl_->run([target, feed, done = std::move(done)](Impl& i) mutable { i.do_probe(target, feed, std::move(done)); });
+  impl_->run([target, feed, done = impl_->naming_port(std::move(done))](Impl& i) mutable {
+    i.do_probe(target, feed, std::move(done));
+  });
 }
 
 void GrblDevice::query_status(Handler<DeviceStatus> done) {
-  impl_->run([done = std::move(done)](Impl& i) mutable {
+  impl_->run([done = impl_->naming_port(std::move(done))](Impl& i) mutable {
     if (i.link != Impl::Link::ready) {
       DeviceStatus s = i.status;
       s.state = DeviceState::disconnected;
@@ -660,7 +674,7 @@ void GrblDevice::stop() {
 }
 
 void GrblDevice::clear_alarm(Handler<void> done) {
-  impl_->run([done = std::move(done)](Impl& i) mutable { i.do_clear_alarm(std::move(done)); });
+  impl_->run([done = impl_->naming_port(std::move(done))](Impl& i) mutable { i.do_clear_alarm(std::move(done)); });
 }
 
 void GrblDevice::start_stream(std::function<void(const ArmSample&)>, Handler<void> ended) {

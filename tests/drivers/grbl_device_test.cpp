@@ -292,6 +292,8 @@ void survives_byte_fault(const std::string& fault, std::chrono::milliseconds rep
       EXPECT_TRUE(code == DeviceError::protocol || code == DeviceError::timeout || code == DeviceError::busy ||
                   code == DeviceError::alarm || code == DeviceError::rejected)
           << hit.error().message;
+      // The daemon shows this as the fault's reason: it must say which machine.
+      EXPECT_NE(hit.error().message.find(emulator.link()), std::string::npos) << hit.error().message;
       std::this_thread::sleep_for(300ms);
     }
   }
@@ -328,6 +330,7 @@ TEST(GrblDevice, AnAlarmIsAFaultUntilCleared) {
   ASSERT_FALSE(hit);
   EXPECT_EQ(hit.error().code, DeviceError::alarm);
   EXPECT_NE(hit.error().message.find("ALARM:1"), std::string::npos) << hit.error().message;
+  EXPECT_NE(hit.error().message.find(emulator.link()), std::string::npos) << hit.error().message;
   auto s = d.status();
   ASSERT_TRUE(s);
   EXPECT_EQ(s->state, DeviceState::alarm);
