@@ -26,13 +26,18 @@ function(lamina_add_test_binary folder)
     PROPERTIES LABELS "${folder}" TIMEOUT 300 ${extra})
 endfunction()
 
-# lamina_add_scenario(NAME SCRIPT [LABELS ...]): a shell scenario that runs the
-# real binaries the way a user would; it gets the build dir as $1.
+# lamina_add_scenario(NAME SCRIPT [LABELS ...] [ARGS ...] [SKIP_RETURN_CODE N]):
+# a shell scenario that runs the real binaries the way a user would; it gets
+# the build dir as $1, then ARGS. Exit N (a known gap, measured and printed)
+# is reported by CTest as skipped, never as passed.
 function(lamina_add_scenario name script)
-  cmake_parse_arguments(ARG "" "" "LABELS" ${ARGN})
-  add_test(NAME scenario.${name} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/${script} ${PROJECT_BINARY_DIR})
+  cmake_parse_arguments(ARG "" "SKIP_RETURN_CODE" "LABELS;ARGS" ${ARGN})
+  add_test(NAME scenario.${name} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/${script} ${PROJECT_BINARY_DIR} ${ARG_ARGS})
   set_tests_properties(scenario.${name} PROPERTIES LABELS "scenario;${ARG_LABELS}" TIMEOUT 600
     ENVIRONMENT "LAMINA_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+  if(DEFINED ARG_SKIP_RETURN_CODE)
+    set_tests_properties(scenario.${name} PROPERTIES SKIP_RETURN_CODE ${ARG_SKIP_RETURN_CODE})
+  endif()
 endfunction()
 
 if(LAMINA_TESTS)
@@ -51,6 +56,18 @@ if(LAMINA_TESTS)
   lamina_add_scenario(live_view scenarios/live_view.sh LABELS view)
   add_subdirectory(tools)
   lamina_add_scenario(e2e_meshcheck scenarios/e2e_meshcheck.sh LABELS e2e)
+  # End to end: laminad --once against lamina-sim as separate processes, one
+  # case per path and part so that ctest -j runs them side by side and a
+  # known gap of one part skips that case only. Adding a path: e2e_lib.sh
+  # (e2e_path) and a line here.
+  foreach(scan IN ITEMS sim:sphere sim:torus sim:handle sim:knot1 grbl:sphere grbl:torus
+                        modbus-tcp:sphere modbus-tcp:torus modbus-rtu:sphere)
+    string(REPLACE ":" ";" parts ${scan})
+    list(GET parts 0 path)
+    list(GET parts 1 part)
+    string(REPLACE "-" "_" name "e2e_${path}_${part}")
+    lamina_add_scenario(${name} scenarios/e2e_scan.sh LABELS e2e ARGS ${path} ${part} SKIP_RETURN_CODE 77)
+  endforeach()
 endif()
 if(LAMINA_BENCH)
   add_subdirectory(bench)
