@@ -75,6 +75,7 @@ e2e_stop_sim() {
 }
 
 # e2e_path PATH LINK: for PATH (sim | grbl | modbus-tcp | modbus-rtu) sets
+# (after the scan's z_min, z_max and spacing are known, for paths that need them)
 #   path_base      the shipped config the scan's config is made from
 #   path_protocol  lamina-sim --protocol (empty: the in-process machine)
 #   path_link      lamina-sim's link arguments (LINK: a pty link to make)
@@ -89,6 +90,10 @@ e2e_path() {
     modbus-tcp) path_base=$source_dir/config/sim-modbus-tcp.toml; path_protocol=modbus-tcp
                 path_link=(--listen 127.0.0.1:0) ;;  # the port it binds is in its "serving" line
     modbus-rtu) path_base=$source_dir/config/sim-modbus-rtu.toml; path_protocol=modbus-rtu; path_link=(--pty "$link") ;;
+    # The arm, once laminad drives it: config/sim-arm.toml, protocol arm,
+    # path_link=(--pty "$link" --trace-levels "$z_min:$z_max:$spacing"), and
+    # in e2e_path_keys the serial device, as for grbl; then a line in
+    # tests/CMakeLists.txt.
     *) echo "FAIL: unknown path '$path' (sim | grbl | modbus-tcp | modbus-rtu)"; exit 1 ;;
   esac
 }
@@ -121,11 +126,33 @@ e2e_tokens() {
 
 # e2e_run_daemon CONFIG OUT SECONDS: laminad --config CONFIG --once --out OUT,
 # killed after SECONDS; sets daemon_status (124: timed out), wall_s and
-# daemon_cpu_s (user + system); the log is $work/laminad.log.
+# daemon_cpu_s (user + system); the log is $work/laminad.log. Meanwhile, as
+# a user with a viewer token would, the API's status is fetched every second
+# into $work/status.json (the last one fetched stays): what the scan said
+# that the log does not (levels refused by the skin are warnings there).
 e2e_run_daemon() {
-  local TIMEFORMAT='%R %U %S' times
+  local TIMEFORMAT='%R %U %S' times watcher
+  : >"$work/laminad.log"
+  rm -f "$work/status.json"
+  e2e_watch_status &
+  watcher=$!
   { time timeout -k 10 "$3" "$laminad" --config "$1" --once --out "$2" >"$work/laminad.log" 2>&1; } 2>"$work/laminad.time"
   daemon_status=$?
+  kill "$watcher" 2>/dev/null; wait "$watcher" 2>/dev/null
   read -r wall_s times < <(tail -n 1 "$work/laminad.time")
   daemon_cpu_s=$(echo "$times" | awk '{ printf "%.1f", $1 + $2 }')
+}
+e2e_watch_status() {
+  local url= token
+  token=$(cat "$work/token" 2>/dev/null) || return 0
+  while :; do
+    [ -n "$url" ] || url=$(grep -a -o -m 1 'serving the API on http://[0-9.:]*' "$work/laminad.log" | sed 's/.* on //')
+    [ -n "$url" ] && curl -s -m 2 -H "Authorization: Bearer $token" "$url/api/v1/status" -o "$work/status.part" &&
+      mv "$work/status.part" "$work/status.json"
+    sleep 1
+  done
+}
+# e2e_status_warnings: the warnings of the last status fetched, one a line.
+e2e_status_warnings() {
+  $PY -c "import json,sys; [print(w) for w in json.load(open(sys.argv[1])).get('warnings', [])]" "$work/status.json" 2>/dev/null
 }

@@ -198,5 +198,6 @@ if [ $status -eq 1 ]; then
   # Repeated lines (an alarm per refused move) counted, not printed each time.
   echo "--- laminad log (tail, repeats counted) ---"; sed 's/^[^ ]* //' "$work/laminad.log" | uniq -c | tail -25
   echo "--- lamina-sim stderr (tail) ---"; tail -10 "$work/sim.err" 2>/dev/null
+  echo "--- warnings in the last status laminad served (/api/v1/status) ---"; e2e_status_warnings | head -8
 fi
 exit $status
