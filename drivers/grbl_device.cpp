@@ -80,6 +80,8 @@ struct GrblDevice::Impl : std::enable_shared_from_this<Impl> {
   bool stopping = false;       ///< our own reset is in progress: ALARM:3 from it is expected
   bool held = false;
   bool draining = false;       ///< dropping stale input before the start-up reset
+  std::optional<std::chrono::steady_clock::time_point> garbage_logged;  ///< when garbage was last logged
+  std::size_t garbage_unlogged = 0;  ///< bad lines since, not logged
 
   std::deque<std::pair<std::string, std::uint64_t>> to_send;
   std::deque<std::pair<std::size_t, std::uint64_t>> inflight;
@@ -188,7 +190,21 @@ struct GrblDevice::Impl : std::enable_shared_from_this<Impl> {
   }
 
   void on_garbage(const std::string& text) {
-    log->warn("grbl {}: garbage on the line: '{}'", options.port, text);
+    // A wrong baud rate, or a device that is not GRBL, sends thousands of bad
+    // lines a second (400,000 log lines in a 3 s handshake): one a second is
+    // shown, with the count of those that were not.
+    const auto now = std::chrono::steady_clock::now();
+    if (garbage_logged && now - *garbage_logged < std::chrono::seconds(1)) {
+      ++garbage_unlogged;
+    } else {
+      if (garbage_unlogged > 0)
+        log->warn("grbl {}: garbage on the line: '{}' (and {} more bad lines not shown)", options.port, text,
+                  garbage_unlogged);
+      else
+        log->warn("grbl {}: garbage on the line: '{}'", options.port, text);
+      garbage_logged = now;
+      garbage_unlogged = 0;
+    }
     if (txn) {
       complete_txn(make_error(DeviceError::protocol, "garbage on the line from GRBL: '" + text + "'"));
       resync("garbage");

@@ -7,23 +7,27 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <future>
+#include <mutex>
 #include <optional>
 #include <thread>
 
 #include <boost/asio/executor_work_guard.hpp>
 #include <boost/asio/io_context.hpp>
 #include <gtest/gtest.h>
+#include <spdlog/sinks/base_sink.h>
 #include <spdlog/sinks/null_sink.h>
 #include <spdlog/sinks/stdout_sinks.h>
 #include <spdlog/spdlog.h>
 
 #include "sim/grbl_emulator.hpp"
 #include "sim/part.hpp"
+#include "sim/pty.hpp"
 
 namespace lamina::drivers {
 namespace {
@@ -320,6 +324,49 @@ TEST(GrblDevice, ReconnectsAfterThePortVanishes) {
   auto again = probe_sphere(d, {0, 1, 0});
   ASSERT_TRUE(again) << again.error().message;
   EXPECT_NEAR(norm(again->position, k_centre), k_ball_centre_radius, 0.0035);
+}
+
+/// Counts the warnings logged.
+struct CountingSink final : spdlog::sinks::base_sink<std::mutex> {
+  std::atomic<int> warnings{0};
+  void sink_it_(const spdlog::details::log_msg& msg) override {
+    if (msg.level == spdlog::level::warn) ++warnings;
+  }
+  void flush_() override {}
+};
+
+TEST(GrblDevice, SomethingThatIsNotGrblFailsTheOpenWithoutFloodingTheLog) {
+  // Like `socat PTY,link=... SYSTEM:'yes garbage'`: bad lines as fast as the pty takes them.
+  const std::string link = temp_link("grbl-garbage");
+  auto pty = sim::Pty::open(link);
+  ASSERT_TRUE(pty) << pty.error().message;
+  std::atomic<bool> stop{false};
+  std::thread babbler([&] {
+    std::string chunk;
+    for (int i = 0; i < 100; ++i) chunk += "garbage\r\n";
+    while (!stop) {
+      if (::write(pty->master_fd(), chunk.data(), chunk.size()) < 0) std::this_thread::sleep_for(1ms);
+    }
+  });
+  auto sink = std::make_shared<CountingSink>();
+  boost::asio::io_context io;
+  auto guard = boost::asio::make_work_guard(io);
+  std::thread runner([&io] { io.run(); });
+  GrblOptions o;
+  o.port = link;
+  o.handshake_timeout = 3000ms;
+  auto device = std::make_unique<GrblDevice>(io.get_executor(), o, std::make_shared<spdlog::logger>("driver", sink));
+  auto opened = within<void>(10s, [&](auto h) { device->open(h); });
+  ASSERT_FALSE(opened);
+  EXPECT_NE(opened.error().message.find(link), std::string::npos) << opened.error().message;
+  EXPECT_GE(sink->warnings.load(), 1) << "the garbage was not reported";
+  EXPECT_LE(sink->warnings.load(), 6) << "one warning per bad line floods the log";
+  stop = true;
+  babbler.join();
+  device->close();
+  device.reset();
+  guard.reset();
+  runner.join();
 }
 
 TEST(GrblDevice, AnAlarmIsAFaultUntilCleared) {

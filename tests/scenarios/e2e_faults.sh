@@ -8,7 +8,8 @@
 #   - exit non-zero (2 for a config error), not by a signal, within 60 s;
 #   - say what is wrong, naming the device (its path or host:port) or the
 #     config option and its line;
-#   - leave no sanitizer report, and no mesh.ply or report.json in DIR.
+#   - leave no sanitizer report, and no mesh.ply or report.json in DIR;
+#   - log at most 200 lines.
 set -u
 build=${1:?usage: e2e_faults.sh BUILD_DIR}
 source "$(dirname "$0")/e2e_lib.sh"
@@ -53,6 +54,9 @@ expect_failure() {
     fail "$name: took $wall_s s (bound $k_bound_s s)"
   # The last error is what the operator reads: it must name the culprit itself.
   case $said in *"$word"*) ;; *) fail "$name: its last error does not name '$word'" ;; esac
+  # A device that babbles must not fill the disk with one log line per bad line.
+  local lines; lines=$(wc -l <"$work/laminad.log")
+  [ "$lines" -le 200 ] || fail "$name: $lines log lines (bound 200)"
   local report; report=$(sanitizer_report "$work/laminad.log")
   [ -z "$report" ] || fail "$name: sanitizer report: $report"
   [ ! -e "$out/mesh.ply" ] || fail "$name: left $out/mesh.ply"
