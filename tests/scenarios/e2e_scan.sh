@@ -11,9 +11,9 @@
 # Checks: laminad exits 0 with no sanitizer report, lamina-sim stops cleanly;
 # report.json says done and agrees with the mesh; mesh.ply is closed,
 # manifold, oriented outward, free of self-intersections, one component, of
-# the part's genus (checked against the part itself), and its symmetric
-# Hausdorff distance to the part is at most the level spacing plus 3 sigma
-# of the probe noise. Prints one figure line.
+# the part's genus (checked against the part itself), its volume within 5 %
+# of the part's, and its symmetric Hausdorff distance to the part is at most
+# the level spacing plus 3 sigma of the probe noise. Prints one figure line.
 #
 # A check listed in known_gaps below (a limitation of the reconstruction,
 # measured) that fails makes the case exit 77, which CTest reports as
@@ -103,12 +103,12 @@ check=$("$meshcheck" "$work/out/mesh.ply" --object "$object" --scale "$scale" --
 check_status=$?
 
 $PY - "$path" "$part" "$genus" "$spacing" "$noise" "$daemon_status" "$wall_s" "${machine_s:-}" "$sim_status" \
-  "$daemon_cpu_s" "${sim_cpu_s:-}" "$path_protocol" "$z_min" "$z_max" \
+  "$daemon_cpu_s" "${sim_cpu_s:-}" "$path_protocol" "$z_min" "$z_max" "$scale" \
   "$work/out/report.json" "$check_status" "$check" "$(sanitizer_report "$work/laminad.log" "$work/sim.err")" \
   "$(printf '%s\n' "${known_gaps[@]}")" "$k_skip" <<'EOF'
 import json, math, sys
 (path, part_name, genus, spacing, noise, daemon_status, wall_s, machine_s, sim_status,
- daemon_cpu_s, sim_cpu_s, protocol, z_min, z_max, report_path, check_status, check_text, sanitizer, gaps_text, skip_code) = sys.argv[1:]
+ daemon_cpu_s, sim_cpu_s, protocol, z_min, z_max, scale, report_path, check_status, check_text, sanitizer, gaps_text, skip_code) = sys.argv[1:]
 genus, spacing, noise = int(genus), float(spacing), float(noise)
 bound = spacing + 3 * noise
 results = []  # (name, ok, detail)
@@ -150,6 +150,10 @@ if m is not None:
     check('self_intersections', m['self_intersections'] == 0, f"{m['self_intersections']} self-intersecting triangle pairs")
     check('components', m['components'] == 1, f"{m['components']} components")
     check('genus', m['genus'] == genus, f"genus {m['genus']} (euler {m['euler']}), true {genus}")
+    # Volume within 5 %: a gross stylus compensation or tiling error (1 mm
+    # of radius on sphere:40 is 7.5 %) that the distance bound lets through.
+    dv = (m['volume'] - o['volume']) / o['volume']
+    check('volume', abs(dv) <= 0.05, f"volume {m['volume']:.0f} mm3, true {o['volume']:.0f} ({100 * dv:+.1f} %, bound 5 %)")
     check('hausdorff', m['hausdorff_mm'] <= bound,
           f"H {m['hausdorff_mm']:.3f} mm, bound {bound:.3f} mm (spacing {spacing} + 3 x {noise})")
     if report is not None and report.get('topology'):
@@ -167,7 +171,8 @@ fig = (f"e2e: path={path} part={part_name} levels={levels} (planned {len(planned
        f"triangles={m['triangles'] if m else 'n/a'} genus={m['genus'] if m else 'n/a'} "
        f"components={m['components'] if m else 'n/a'} "
        f"H={'%.3f' % m['hausdorff_mm'] if m else 'n/a'} mm (bound {bound:.3f}) "
-       f"volume={'%.0f' % m['volume'] if m else 'n/a'} (true {'%.0f' % m['object']['volume'] if m else 'n/a'}) mm3")
+       f"volume={'%.0f' % m['volume'] if m else 'n/a'} (true {'%.0f' % m['object']['volume'] if m else 'n/a'}) mm3 "
+       f"scale={scale}")
 print(fig)
 
 gaps = {}
