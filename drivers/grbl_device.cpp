@@ -81,6 +81,8 @@ struct GrblDevice::Impl : std::enable_shared_from_this<Impl> {
   bool stopping = false;       ///< our own reset is in progress: ALARM:3 from it is expected
   bool held = false;
   bool draining = false;       ///< dropping stale input before the start-up reset
+  std::optional<std::chrono::steady_clock::time_point> garbage_logged;  ///< when garbage was last logged
+  std::size_t garbage_unlogged = 0;  ///< bad lines since, not logged
 
   std::deque<std::pair<std::string, std::uint64_t>> to_send;
   std::deque<std::pair<std::size_t, std::uint64_t>> inflight;
@@ -100,6 +102,16 @@ struct GrblDevice::Impl : std::enable_shared_from_this<Impl> {
   template <class T>
   void later(Handler<T> h, Result<T> r) {
     asio::post(strand, [h = std::move(h), r = std::move(r)]() mutable { h(std::move(r)); });
+  }
+  /// Every error a caller gets names the device, as the Modbus driver's do:
+  /// a fault the daemon reports ("no status report within 1000 ms") must say
+  /// which machine. Messages that already name the port are left alone.
+  template <class T>
+  Handler<T> naming_port(Handler<T> done) const {
+    return [port = options.port, done = std::move(done)](Result<T> r) mutable {
+      if (r || r.error().message.find(port) != std::string::npos) return done(std::move(r));
+      done(Error{r.error().code, "GRBL on " + port + ": " + r.error().message});
+    };
   }
 
   // --- wire ---------------------------------------------------------------
@@ -179,7 +191,21 @@ struct GrblDevice::Impl : std::enable_shared_from_this<Impl> {
   }
 
   void on_garbage(const std::string& text) {
-    log->warn("grbl {}: garbage on the line: '{}'", options.port, text);
+    // A wrong baud rate, or a device that is not GRBL, sends thousands of bad
+    // lines a second (400,000 log lines in a 3 s handshake): one a second is
+    // shown, with the count of those that were not.
+    const auto now = std::chrono::steady_clock::now();
+    if (garbage_logged && now - *garbage_logged < std::chrono::seconds(1)) {
+      ++garbage_unlogged;
+    } else {
+      if (garbage_unlogged > 0)
+        log->warn("grbl {}: garbage on the line: '{}' (and {} more bad lines not shown)", options.port, text,
+                  garbage_unlogged);
+      else
+        log->warn("grbl {}: garbage on the line: '{}'", options.port, text);
+      garbage_logged = now;
+      garbage_unlogged = 0;
+    }
     if (txn) {
       complete_txn(make_error(DeviceError::protocol, "garbage on the line from GRBL: '" + text + "'"));
       resync("garbage");
@@ -605,7 +631,7 @@ GrblDevice::~GrblDevice() {
 DeviceInfo GrblDevice::info() const { return {"grbl 1.1 on " + impl_->options.port, MachineKind::table}; }
 
 void GrblDevice::open(Handler<void> done) {
-  impl_->run([done = std::move(done)](Impl& i) mutable {
+  impl_->run([done = impl_->naming_port(std::move(done))](Impl& i) mutable {
     if (i.link != Impl::Link::closed) return i.later<void>(std::move(done), Result<void>{});
     if (auto r = i.open_port(); !r) return i.later<void>(std::move(done), r);
     i.want_open = true;
@@ -628,19 +654,23 @@ void GrblDevice::close() {
 }
 
 void GrblDevice::home(Handler<Vec3> done) {
-  impl_->run([done = std::move(done)](Impl& i) mutable { i.do_home(std::move(done)); });
+  impl_->run([done = impl_->naming_port(std::move(done))](Impl& i) mutable { i.do_home(std::move(done)); });
 }
 
 void GrblDevice::move_to(Vec3 target, double feed, Handler<Vec3> done) {
-  impl_->run([target, feed, done = std::move(done)](Impl& i) mutable { i.do_move(target, feed, std::move(done)); });
+  impl_->run([target, feed, done = impl_->naming_port(std::move(done))](Impl& i) mutable {
+    i.do_move(target, feed, std::move(done));
+  });
 }
 
 void GrblDevice::probe(Vec3 target, double feed, Handler<ProbeOutcome> done) {
-  impl_->run([target, feed, done = std::move(done)](Impl& i) mutable { i.do_probe(target, feed, std::move(done)); });
+  impl_->run([target, feed, done = impl_->naming_port(std::move(done))](Impl& i) mutable {
+    i.do_probe(target, feed, std::move(done));
+  });
 }
 
 void GrblDevice::query_status(Handler<DeviceStatus> done) {
-  impl_->run([done = std::move(done)](Impl& i) mutable {
+  impl_->run([done = impl_->naming_port(std::move(done))](Impl& i) mutable {
     if (i.link != Impl::Link::ready) {
       DeviceStatus s = i.status;
       s.state = DeviceState::disconnected;
@@ -661,7 +691,7 @@ void GrblDevice::stop() {
 }
 
 void GrblDevice::clear_alarm(Handler<void> done) {
-  impl_->run([done = std::move(done)](Impl& i) mutable { i.do_clear_alarm(std::move(done)); });
+  impl_->run([done = impl_->naming_port(std::move(done))](Impl& i) mutable { i.do_clear_alarm(std::move(done)); });
 }
 
 void GrblDevice::start_stream(std::function<void(const ArmSample&)>, Handler<void> ended) {
