@@ -103,6 +103,10 @@ std::shared_ptr<drivers::Device> make_device(const Config& config, boost::asio::
       drivers::ArmOptions options;
       options.port = config.machine.serial.device;
       options.baud = config.machine.serial.baud;
+      // The first line may take the machine timeout; a stream quiet for a
+      // second (100 samples) is a dropout, a blip of a loaded host is not.
+      options.open_timeout = std::chrono::milliseconds(static_cast<long>(config.machine.timeout_s * 1000));
+      options.dropout = std::chrono::milliseconds(1000);
       return std::make_shared<drivers::ArmDevice>(executor, options, log);
     }
   }

@@ -49,7 +49,9 @@ e2e_start_sim() {
   "$sim" "$@" >"$work/sim.out" 2>"$work/sim.err" &
   sim_pid=$!
   local line=
-  for _ in $(seq 600); do
+  # Up to 240 s: under ASan, loading sphere:40 (327,680 triangles) takes
+  # ~35 s, and the arm emulator then cuts every traced level (~30 s more).
+  for _ in $(seq 2400); do
     line=$(grep -a -m 1 '^lamina-sim: serving ' "$work/sim.out" 2>/dev/null)
     [ -n "$line" ] && break
     kill -0 "$sim_pid" 2>/dev/null || break
@@ -74,7 +76,7 @@ e2e_stop_sim() {
   sim_pid=
 }
 
-# e2e_path PATH LINK: for PATH (sim | grbl | modbus-tcp | modbus-rtu) sets
+# e2e_path PATH LINK: for PATH (sim | grbl | modbus-tcp | modbus-rtu | arm) sets
 # (after the scan's z_min, z_max and spacing are known, for paths that need them)
 #   path_base      the shipped config the scan's config is made from
 #   path_protocol  lamina-sim --protocol (empty: the in-process machine)
@@ -90,11 +92,10 @@ e2e_path() {
     modbus-tcp) path_base=$source_dir/config/sim-modbus-tcp.toml; path_protocol=modbus-tcp
                 path_link=(--listen 127.0.0.1:0) ;;  # the port it binds is in its "serving" line
     modbus-rtu) path_base=$source_dir/config/sim-modbus-rtu.toml; path_protocol=modbus-rtu; path_link=(--pty "$link") ;;
-    # The arm, once laminad drives it: config/sim-arm.toml, protocol arm,
-    # path_link=(--pty "$link" --trace-levels "$z_min:$z_max:$spacing"), and
-    # in e2e_path_keys the serial device, as for grbl; then a line in
-    # tests/CMakeLists.txt.
-    *) echo "FAIL: unknown path '$path' (sim | grbl | modbus-tcp | modbus-rtu)"; exit 1 ;;
+    # The simulated operator traces the levels laminad plans.
+    arm)        path_base=$source_dir/config/sim-arm.toml; path_protocol=arm
+                path_link=(--pty "$link" --trace-levels "$z_min:$z_max:$spacing") ;;
+    *) echo "FAIL: unknown path '$path' (sim | grbl | modbus-tcp | modbus-rtu | arm)"; exit 1 ;;
   esac
 }
 e2e_path_keys() {
@@ -103,6 +104,7 @@ e2e_path_keys() {
     grbl)       echo "machine.serial.device=\"$sim_endpoint\"" ;;
     modbus-tcp) echo "machine.modbus.host=\"${sim_endpoint%:*}\""; echo "machine.modbus.port=${sim_endpoint##*:}" ;;
     modbus-rtu) echo "machine.serial.device=\"$sim_endpoint\"" ;;
+    arm)        echo "machine.serial.device=\"$sim_endpoint\"" ;;
   esac
 }
 

@@ -5,7 +5,7 @@
 # PATH sim), and the result is checked against the part lamina-sim probed:
 #
 #   e2e_scan.sh BUILD_DIR PATH PART
-#     PATH  sim | grbl | modbus-tcp | modbus-rtu   (e2e_lib.sh, e2e_path)
+#     PATH  sim | grbl | modbus-tcp | modbus-rtu | arm   (e2e_lib.sh, e2e_path)
 #     PART  sphere | torus | handle | knot1 | box  (below, part_spec)
 #
 # Checks: laminad exits 0 with no sanitizer report, lamina-sim stops cleanly;
@@ -74,6 +74,10 @@ print(lo[2] + 1, hi[2] - 1, round(hi[2] + 20, 3),
       "[%g, %g]" % (lo[0] - 20, lo[1] - 20), "[%g, %g]" % (hi[0] + 20, hi[1] + 20), sep="|")' "$described")
 
 e2e_path "$path" "$work/tty"
+# The arm streams 100 samples a second of machine time: at 5x that is about
+# what a 115200-baud line carries; much faster and lines are dropped, as a
+# serial arm drops them when nobody reads.
+[ "$path" = arm ] && time_scale=5
 if [ -n "$path_protocol" ]; then
   e2e_start_sim --object "$object" --scale "$scale" --place "$place" --protocol "$path_protocol" "${path_link[@]}" \
     --stylus-radius 1 --noise "$noise" --seed 1 --time-scale "$time_scale" --log-level warn || exit 1
@@ -90,7 +94,7 @@ keys+=(
   "sim.object=\"$object\"" "sim.scale=$scale" "sim.place=[${place}]" "sim.noise=$noise" "sim.seed=1"
 )
 [ "$path" = sim ] && keys+=("sim.time_scale=$time_scale")
-[ "$star" = 1 ] || keys+=('scan.strategy="contour-follow"')
+[ "$star" = 1 ] || [ "$path" = arm ] || keys+=('scan.strategy="contour-follow"')
 $PY "$here/e2e_config.py" "$path_base" "$work/lamina.toml" "${keys[@]}" || { echo "FAIL: cannot make the config"; exit 1; }
 e2e_tokens
 
