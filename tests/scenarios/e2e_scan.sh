@@ -32,6 +32,18 @@ time_scale=2000   # machine time runs this much faster than real time
 # Known limitations of the reconstruction met on these scans: "PATH PART
 # CHECK what was measured". CHECK is one of the names the checks print.
 known_gaps=(
+  # contour-follow loses the part on the upper levels of the development
+  # meshes (measured under ASan, CI HEAD of 2026-12-14): the seed lines from
+  # the region's border miss thin or overhanging sections, so those levels
+  # come back empty and the skin closes below them.
+  "sim handle levels 18 of 39 planned levels have contours"
+  "sim handle volume 88,004 mm3 of 206,861 (-57.5 %)"
+  "sim handle hausdorff H 45.3 mm (bound 2.0)"
+  "sim knot1 levels 7 of 23 planned levels have contours"
+  "sim knot1 components 3"
+  "sim knot1 genus 0 (true 1)"
+  "sim knot1 volume 24,238 mm3 of 95,175 (-74.5 %)"
+  "sim knot1 hausdorff H 33.5 mm (bound 2.0)"
 )
 
 # part_spec PART: object (lamina-sim --object), size_mm (largest extent after

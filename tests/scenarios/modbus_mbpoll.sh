@@ -41,9 +41,9 @@ start_server() {
   wait_link "$kind" "$where" && server="lamina-modbus-emulator"
 }
 
-wait_link() {  # up to 10 s for the port / the pty link
+wait_link() {  # up to 60 s for the port / the pty link: the server loads its part first (slow under ASan and load)
   local kind=$1 where=$2
-  for _ in $(seq 100); do
+  for _ in $(seq 600); do
     kill -0 "$server_pid" 2>/dev/null || return 1
     if [ "$kind" = tcp ]; then
       (exec 3<>"/dev/tcp/127.0.0.1/$where") 2>/dev/null && return 0
