@@ -32,10 +32,11 @@ time_scale=2000   # machine time runs this much faster than real time
 # Known limitations of the reconstruction met on these scans: "PATH PART
 # CHECK what was measured". CHECK is one of the names the checks print.
 known_gaps=(
-  # contour-follow loses the part on the upper levels of the development
-  # meshes (measured under ASan, CI HEAD of 2026-12-14): the seed lines from
-  # the region's border miss thin or overhanging sections, so those levels
-  # come back empty and the skin closes below them.
+  # A laminad bug, not a reconstruction limit (measured under ASan,
+  # 2026-12-14): a probe that misses under an overhang leaves the stylus
+  # there; the straight lift before the next move is refused (contact),
+  # counted as "blocked", and every later level comes back empty (437 tries
+  # on handle from z = 35, knot1 from z = 15); the scan still ends "done".
   "sim handle levels 18 of 39 planned levels have contours"
   "sim handle volume 88,004 mm3 of 206,861 (-57.5 %)"
   "sim handle hausdorff H 45.3 mm (bound 2.0)"
