@@ -17,6 +17,7 @@ lamina_add_library(lamina_daemon
     plane_frame.cpp
     planner.cpp
     stylus_compensation.cpp
+    stylus_motion.cpp
   DEPS
     lamina_reconstruct
     lamina_drivers

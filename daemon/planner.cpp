@@ -5,6 +5,7 @@
 #include <numbers>
 
 #include "drivers/errors.hpp"
+#include "reconstruct/polygon_util.hpp"
 
 namespace lamina::daemon {
 
@@ -134,10 +135,13 @@ ContourFollower::ContourFollower(double z, WalkOptions options, std::vector<std:
     const int m = (k % 2 ? -1 : 1) * ((k + 1) / 2);  // 0, 1, -1, 2, -2, ...
     const double f = 0.5 + static_cast<double>(m) / (lines + 1);
     const double u = u0 + f * (u1 - u0), v = v0 + f * (v1 - v0);
-    seeds_.push_back({{u0, v}, {u1, v}, false});
-    seeds_.push_back({{u1, v}, {u0, v}, false});
-    seeds_.push_back({{u, v0}, {u, v1}, false});
-    seeds_.push_back({{u, v1}, {u, v0}, false});
+    const int across = static_cast<int>(lines_.size());
+    lines_.push_back({{u0, v}, {u1, v}, {}});
+    lines_.push_back({{u, v0}, {u, v1}, {}});
+    seeds_.push_back({{u0, v}, {u1, v}, false, across});
+    seeds_.push_back({{u1, v}, {u0, v}, false, across});
+    seeds_.push_back({{u, v0}, {u, v1}, false, across + 1});
+    seeds_.push_back({{u, v1}, {u, v0}, false, across + 1});
   }
   // From the level below: descend inside each seed contour (free space if
   // it bounds a hole) and probe outward toward it.
@@ -203,6 +207,7 @@ void ContourFollower::begin_contour(const Point2& hit, const Vec3& position, con
   misses_ = blocks_ = 0;
   turn_ = 0;
   step_ = o_.point_spacing;
+  approach_ = o_.approach;
 }
 
 void ContourFollower::close_contour(bool closed) {
@@ -231,17 +236,71 @@ void ContourFollower::seed_from_above(const std::vector<Point2>& contour) {
   seeds_.push_back({c, toward + (o_.search + o_.approach) * dir, true});
 }
 
+bool ContourFollower::seed_hidden_gaps() {
+  // A contour can hide behind others on every seed line: probed from the
+  // border, each line stops at the first contour it meets (the strands of a
+  // knot, a part in the mouth of another). Where a line runs between two
+  // known contours through free space that no probe has crossed, come down
+  // in that gap and probe along the line to its far end.
+  std::vector<std::vector<Point2>> polygons;
+  for (const auto& contour : contours_) {
+    if (contour.size() < 3) continue;
+    polygons.emplace_back();
+    for (const auto& hit : contour) polygons.back().push_back(o_.frame.to_plane(hit.position));
+  }
+  if (polygons.empty()) return false;
+  bool added = false;
+  for (std::size_t k = 0; k < lines_.size(); ++k) {
+    Line& line = lines_[k];
+    const Point2 d = unit(line.b - line.a);
+    const double length = distance(line.a, line.b);
+    std::vector<double> crossings;
+    for (const auto& polygon : polygons)
+      for (std::size_t i = 0; i < polygon.size(); ++i) {
+        const Point2 p = polygon[i], q = polygon[(i + 1) % polygon.size()];
+        // Signed distances of p and q from the line.
+        const double dp = (p.x - line.a.x) * d.y - (p.y - line.a.y) * d.x;
+        const double dq = (q.x - line.a.x) * d.y - (q.y - line.a.y) * d.x;
+        if ((dp < 0) == (dq < 0)) continue;
+        const double t = dp / (dp - dq);
+        const Point2 x{p.x + t * (q.x - p.x), p.y + t * (q.y - p.y)};
+        crossings.push_back((x.x - line.a.x) * d.x + (x.y - line.a.y) * d.y);
+      }
+    std::sort(crossings.begin(), crossings.end());
+    for (std::size_t i = 0; i + 1 < crossings.size(); ++i) {
+      const double lo = crossings[i], hi = crossings[i + 1];
+      if (hi - lo < 3 * o_.point_spacing || lo <= 0 || hi >= length) continue;
+      const Point2 mid = line.a + (0.5 * (lo + hi)) * d;
+      int depth = 0;  // inside how many contours: 0 is outside the part
+      for (const auto& polygon : polygons) depth += reconstruct::point_in_polygon(mid, polygon);
+      if (depth != 0) continue;  // material, or a hole (islands there come from above)
+      double covered = 0;
+      for (const auto& [a, b] : line.known) covered += std::max(0.0, std::min(b, hi) - std::max(a, lo));
+      if (hi - lo - covered < 2 * o_.point_spacing) continue;
+      const double margin = std::min(o_.approach, 0.5 * (hi - lo));
+      const Point2 start = line.a + (lo + margin) * d;
+      const Point2 end = line.a + std::min(length, hi + o_.search) * d;
+      seeds_.push_back({start, end, true, static_cast<int>(k)});
+      line.known.emplace_back(lo, hi);  // tried: never again, whatever it finds
+      added = true;
+    }
+  }
+  return added;
+}
+
 void ContourFollower::plan_follow_probe() {
   // Travel direction keeps the material on the left: t = n rotated by +90 deg.
   const Point2 tangent = rotate(Point2{-normal_.y, normal_.x}, turn_);
   const Point2 outward = rotate(normal_, turn_);
   const Point2 last = current_.back();
   const Point2 predicted = last + step_ * tangent;
-  const Point2 start = predicted + o_.approach * outward;
+  const Point2 start = predicted + approach_ * outward;
   const Point2 target = predicted - o_.search * outward;
   pending_start_ = start;
   pending_dir_ = unit(target - start);
-  const Point2 retract = last + o_.retract * normal_;
+  pending_predicted_ = predicted;
+  pending_outward_ = outward;
+  const Point2 retract = last + std::min(o_.retract, approach_) * normal_;
   const Vec3 r = o_.frame.to_machine(retract, z_);
   // From the retract point to the next start is the guarded leg: at a
   // concave corner it meets the wall ahead and reports "blocked", and the
@@ -255,6 +314,11 @@ std::optional<ProbeMove> ContourFollower::next() {
   while (phase_ != Phase::done) {
     if (phase_ == Phase::seek) {
       if (next_seed_ >= seeds_.size()) {
+        // A few rounds: a contour found in a gap may shadow another.
+        if (gap_rounds_ < 3 && seed_hidden_gaps()) {
+          ++gap_rounds_;
+          continue;
+        }
         phase_ = Phase::done;
         break;
       }
@@ -290,6 +354,15 @@ std::optional<ProbeMove> ContourFollower::next() {
 bool ContourFollower::report(const ProbeReport& outcome) {
   if (phase_ == Phase::seek) {
     const Seed seed = seeds_[next_seed_++];
+    if (seed.line >= 0 && outcome.kind != ProbeReport::Kind::blocked) {
+      // What this probe has shown free of the line.
+      Line& line = lines_[static_cast<std::size_t>(seed.line)];
+      const Point2 d = unit(line.b - line.a);
+      auto at = [&](const Point2& p) { return (p.x - line.a.x) * d.x + (p.y - line.a.y) * d.y; };
+      const double s0 = at(seed.start);
+      const double s1 = outcome.kind == ProbeReport::Kind::touched ? at(o_.frame.to_plane(outcome.position)) : at(seed.end);
+      line.known.emplace_back(std::min(s0, s1), std::max(s0, s1));
+    }
     if (outcome.kind != ProbeReport::Kind::touched) return false;
     const Point2 hit = o_.frame.to_plane(outcome.position);
     if (near_known_contour(hit)) return false;
@@ -299,9 +372,21 @@ bool ContourFollower::report(const ProbeReport& outcome) {
   }
   if (phase_ != Phase::follow) return false;
   if (outcome.kind == ProbeReport::Kind::blocked) {
+    if (++blocks_ > 6) return close_contour(false), false;
+    if (outcome.contact) {
+      // The guarded leg met a wall well out from the predicted contour: the
+      // far side of a slot narrower than the approach. Start nearer, midway
+      // to that wall, in the same direction.
+      const Point2 c = o_.frame.to_plane(outcome.position);
+      const Point2 d = c - pending_predicted_;
+      const double room = d.x * pending_outward_.x + d.y * pending_outward_.y;
+      if (room > 0.5 && room < approach_) {
+        approach_ = 0.5 * room;
+        return false;
+      }
+    }
     // The start was in material: the contour turns toward us (concave
     // corner). Turn the step outward and shorten it.
-    if (++blocks_ > 6) return close_contour(false), false;
     turn_ -= std::numbers::pi / 6;  // the material is on the left of travel: turn right
     step_ = std::max(0.25 * o_.point_spacing, 0.5 * step_);
     return false;
@@ -337,6 +422,7 @@ bool ContourFollower::report(const ProbeReport& outcome) {
     step_ = o_.point_spacing;
   }
   normal_ = new_normal;
+  approach_ = std::min(o_.approach, 1.25 * approach_);  // out of a slot, back to the configured approach
   turn_ = 0;
   misses_ = blocks_ = 0;
   current_.push_back(hit);

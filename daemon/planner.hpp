@@ -87,7 +87,8 @@ struct ProbeMove {
 struct ProbeReport {
   enum class Kind { touched, missed, blocked };  ///< blocked: the start was in contact / in material
   Kind kind = Kind::missed;
-  Vec3 position;                ///< ball centre at touch
+  Vec3 position;                ///< ball centre at touch, or at the contact that blocked the move
+  bool contact = false;         ///< blocked: `position` is where a guarded leg met the part
 };
 
 /// The geometry and machine limits every strategy works with.
@@ -131,23 +132,37 @@ private:
   struct Seed {
     Point2 start, end;          ///< probe line in plane coordinates
     bool from_inside;           ///< seeded from the level below: descend at `start`
+    int line = -1;              ///< the seed line it runs along (lines_), or none
+  };
+  /// A seed line across the region, probed from both ends, and the spans of
+  /// it that probes have shown free (parameters along a -> b, mm).
+  struct Line {
+    Point2 a, b;
+    std::vector<std::pair<double, double>> known;  ///< probed free, or tried
   };
   std::optional<ProbeMove> make_move(Point2 start, Point2 target, bool lift);
   bool near_known_contour(const Point2& p) const;
   void begin_contour(const Point2& hit, const Vec3& position, const Point2& direction);
   void close_contour(bool closed);
   void seed_from_above(const std::vector<Point2>& contour);
+  bool seed_hidden_gaps();
   void plan_follow_probe();
 
   double z_;
   WalkOptions o_;
   std::vector<Seed> seeds_;
+  std::vector<Line> lines_;
+  int gap_rounds_ = 0;
   std::size_t next_seed_ = 0;
   Phase phase_ = Phase::seek;
   std::vector<std::vector<LevelHit>> contours_;
   std::vector<Point2> current_;  ///< plane points of the contour being followed
   Point2 normal_{};              ///< predicted outward normal (out of material)
   double step_ = 0;
+  /// How far out from the predicted contour the probe starts: the
+  /// configured approach, narrowed in a slot whose far wall is nearer.
+  double approach_ = 0;
+  Point2 pending_predicted_{}, pending_outward_{};
   double travelled_ = 0;
   int misses_ = 0, blocks_ = 0;
   double turn_ = 0;              ///< current extra rotation of the step direction, radians

@@ -68,6 +68,7 @@ struct ScanSession::Run {
   std::uint32_t next_refined_id = 0;
   std::chrono::steady_clock::time_point started = std::chrono::steady_clock::now();
   std::unique_ptr<TraceStream> trace;    ///< arms: the operator's traces
+  std::unique_ptr<StylusMotion> motion;  ///< tables: where the stylus may go
 };
 
 ScanSession::ScanSession(Config config, ScanSessionParts parts) : config_(std::move(config)), parts_(std::move(parts)) {}
@@ -279,73 +280,72 @@ bool ScanSession::fault(Run& run, const drivers::Error& error) {
   return true;
 }
 
+StylusMotion& ScanSession::motion(Run& run) {
+  if (!run.motion)
+    run.motion = std::make_unique<StylusMotion>(*parts_.device, config_.machine.clearance_z,
+                                                config_.machine.travel_feed_mm_per_min);
+  return *run.motion;
+}
+
 bool ScanSession::probe_once(Run& run, const ProbeMove& probe_move, ProbeReport& report) {
-  auto& device = *parts_.device;
-  const double travel = config_.machine.travel_feed_mm_per_min;
-  auto move = [&](const drivers::Vec3& to) -> drivers::Result<drivers::Vec3> {
-    return drivers::wait<drivers::Vec3>([&](auto handler) { device.move_to(to, travel, handler); });
-  };
+  auto& stylus = motion(run);
+  const double touch_feed = config_.probe.touch_feed_mm_per_min;
+  const double clearance = config_.machine.clearance_z - 1e-6;
   // Contact where the planner expected free space is the planner's business
   // (it tries elsewhere), not a fault: clear the alarm and say "blocked".
   auto blocked = [&](const drivers::Error& error) {
     if (error.code != drivers::DeviceError::probe_in_contact) return false;
-    (void)drivers::wait<void>([&](auto handler) { device.clear_alarm(handler); });
+    (void)drivers::wait<void>([&](auto handler) { parts_.device->clear_alarm(handler); });
     report = ProbeReport{ProbeReport::Kind::blocked, {}};
     return true;
   };
+  const auto& travel = probe_move.travel;
   while (true) {
     drivers::Result<void> failure{};
-    // A move that starts at clearance height lifts there first straight up
-    // from wherever the last probe left the stylus: a slanted climb from
-    // beside the part could cut through an overhang.
-    if (!probe_move.travel.empty() && probe_move.travel.front().z >= config_.machine.clearance_z - 1e-6) {
-      auto status = drivers::wait<drivers::DeviceStatus>([&](auto handler) { device.query_status(handler); });
-      if (!status) {
-        failure = status.error();
-      } else if (status->position.z < probe_move.travel.front().z - 1e-6) {
-        drivers::Vec3 up = status->position;
-        up.z = probe_move.travel.front().z;
-        if (auto r = move(up); !r) failure = r.error();
-      }
-    }
-    for (std::size_t i = 0; i < probe_move.travel.size() && failure.ok(); ++i) {
-      const auto& waypoint = probe_move.travel[i];
-      if (i + 1 == probe_move.travel.size() && i > 0) {
-        // The last leg approaches the part: guarded, so an unexpected
-        // contact stops it (the planner hears "blocked" and goes elsewhere).
-        auto guarded = drivers::wait<drivers::ProbeOutcome>(
-            [&](auto handler) { device.probe(waypoint, config_.probe.touch_feed_mm_per_min, handler); });
+    // A move that starts at clearance height rises there first, straight up
+    // where that is known free, else guarded, else back the way it came: a
+    // slanted climb from beside the part could cut through an overhang.
+    if (!travel.empty() && travel.front().z >= clearance) failure = stylus.rise(travel.front().z);
+    for (std::size_t i = 0; i < travel.size() && failure.ok(); ++i) {
+      const auto& waypoint = travel[i];
+      // Guarded: the last leg, which approaches the part (an unexpected
+      // contact there tells the planner "blocked", and it goes elsewhere),
+      // and the first one below clearance height, from wherever the last
+      // probe left the stylus. The others follow free lines.
+      const bool approach = i + 1 == travel.size() && i > 0;
+      if (approach || (i == 0 && waypoint.z < clearance)) {
+        auto guarded = stylus.guarded(waypoint, approach ? touch_feed : config_.machine.travel_feed_mm_per_min);
         if (guarded && guarded->touched) {
-          report = ProbeReport{ProbeReport::Kind::blocked, guarded->position};
+          report = ProbeReport{ProbeReport::Kind::blocked, guarded->position, true};
           return true;
         }
         if (!guarded) failure = guarded.error();
-      } else if (auto r = move(waypoint); !r) {
+      } else if (auto r = stylus.move(waypoint); !r) {
         failure = r.error();
       }
-      if (!failure.ok()) break;
     }
     if (!failure.ok() && blocked(failure.error())) return true;
     if (failure.ok()) {
-      auto probed = drivers::wait<drivers::ProbeOutcome>([&](auto handler) {
-        device.probe(probe_move.target, config_.probe.touch_feed_mm_per_min, handler);
-      });
+      auto probed = stylus.probe(probe_move.target, touch_feed);
       if (probed) {
         const auto& outcome = probed.value();
-        report = ProbeReport{outcome.touched ? ProbeReport::Kind::touched : ProbeReport::Kind::missed, outcome.position};
-        if (outcome.touched && !probe_move.travel.empty()) {
-          // Back off along the approach, then return to where the probe move
-          // started: that segment was free, so the next travel starts in free air.
-          const auto& start = probe_move.travel.back();
-          const auto back = unit(minus(start, outcome.position));
-          auto retracted = move(plus_scaled(outcome.position, back, config_.probe.retract));
-          if (retracted) retracted = move(start);
-          if (!retracted && !blocked(retracted.error())) {
-            if (!fault(run, retracted.error())) return false;
+        if (!travel.empty()) {
+          // Back to where the probe move started, along the probe line (a
+          // touch backs off along the approach first): that segment was
+          // free, so the next travel starts in free air, never at the far
+          // end of a miss under an overhang.
+          const auto& start = travel.back();
+          drivers::Result<drivers::Vec3> back = start;
+          if (outcome.touched)
+            back = stylus.move(plus_scaled(outcome.position, unit(minus(start, outcome.position)),
+                                           config_.probe.retract));
+          if (back) back = stylus.move(start);
+          if (!back && !blocked(back.error())) {
+            if (!fault(run, back.error())) return false;
             if (!checkpoint()) return false;
           }
-          report = ProbeReport{ProbeReport::Kind::touched, outcome.position};
         }
+        report = ProbeReport{outcome.touched ? ProbeReport::Kind::touched : ProbeReport::Kind::missed, outcome.position};
         return true;
       }
       if (blocked(probed.error())) return true;
@@ -381,45 +381,83 @@ bool ScanSession::walk_level(Run& run, Level& level, std::uint64_t finished_hits
   if (auto it = run.done.lower_bound(level.z); it != run.done.begin()) {
     for (const auto& hit : std::prev(it)->second.hits) below.push_back(hit.position);
   }
-  auto walker = parts_.walker(level.z, below);
-  std::uint32_t sequence = 0;
-  while (auto probe_move = walker->next()) {
+  while (true) {
+    auto walker = parts_.walker(level.z, below);
+    std::uint32_t sequence = 0;
+    std::size_t touches = 0, misses = 0, blocks = 0;
+    while (auto probe_move = walker->next()) {
+      if (!checkpoint()) return false;
+      ProbeReport outcome;
+      if (!probe_once(run, *probe_move, outcome)) return false;
+      const bool touched = outcome.kind == ProbeReport::Kind::touched;
+      touches += touched;
+      misses += outcome.kind == ProbeReport::Kind::missed;
+      blocks += outcome.kind == ProbeReport::Kind::blocked;
+      if (parts_.log)
+        parts_.log->trace("level {} probe to ({:.3f}, {:.3f}, {:.3f}): {} at ({:.3f}, {:.3f}, {:.3f})", level.z,
+                          probe_move->target.x, probe_move->target.y, probe_move->target.z,
+                          touched ? "touched" : outcome.kind == ProbeReport::Kind::missed ? "missed" : "blocked",
+                          outcome.position.x, outcome.position.y, outcome.position.z);
+      parts_.record->count_probe(touched);
+      if (!walker->report(outcome)) continue;
+      const auto& d = probe_move->direction;
+      const drivers::Vec3 direction{d.x * run.frame.u.x + d.y * run.frame.v.x, d.x * run.frame.u.y + d.y * run.frame.v.y,
+                                    d.x * run.frame.u.z + d.y * run.frame.v.z};
+      journal::Hit hit{level.id, sequence++, outcome.position, direction};
+      if (auto r = run.journal->append(hit); !r) {  // journaled before it is used
+        set_state(ScanState::fault, r.error().message);
+        return false;
+      }
+      level.hits.push_back(hit);
+      parts_.record->set_hits(finished_hits + level.hits.size());
+    }
+    leave_level(run, level.z, walker->leave());
+    if (touches > 0 || misses > 0 || blocks == 0) return true;
+    // Not one probe move got as far as probing: the stylus cannot get out
+    // to the part from where it stands. An empty level here would be a lie
+    // (and every later level the same): stop until the operator frees it.
+    auto status = drivers::wait<drivers::DeviceStatus>([&](auto handler) { parts_.device->query_status(handler); });
+    char text[320];
+    std::snprintf(text, sizeof text,
+                  "level z=%.3f: all %zu probe moves were blocked before they reached their start: the stylus "
+                  "cannot get out to the part from (%.3f, %.3f, %.3f); move it clear and resume",
+                  level.z, blocks, status ? status->position.x : NAN, status ? status->position.y : NAN,
+                  status ? status->position.z : NAN);
+    if (!fault(run, drivers::make_error(drivers::DeviceError::alarm, text))) return false;
     if (!checkpoint()) return false;
-    ProbeReport outcome;
-    if (!probe_once(run, *probe_move, outcome)) return false;
-    if (parts_.log)
-      parts_.log->trace("level {} probe to ({:.3f}, {:.3f}, {:.3f}): {} at ({:.3f}, {:.3f}, {:.3f})", level.z,
-                        probe_move->target.x, probe_move->target.y, probe_move->target.z,
-                        outcome.kind == ProbeReport::Kind::touched  ? "touched"
-                        : outcome.kind == ProbeReport::Kind::missed ? "missed"
-                                                                    : "blocked",
-                        outcome.position.x, outcome.position.y, outcome.position.z);
-    parts_.record->count_probe(outcome.kind == ProbeReport::Kind::touched);
-    if (!walker->report(outcome)) continue;
-    const auto& d = probe_move->direction;
-    const drivers::Vec3 direction{d.x * run.frame.u.x + d.y * run.frame.v.x, d.x * run.frame.u.y + d.y * run.frame.v.y,
-                                  d.x * run.frame.u.z + d.y * run.frame.v.z};
-    journal::Hit hit{level.id, sequence++, outcome.position, direction};
-    if (auto r = run.journal->append(hit); !r) {  // journaled before it is used
-      set_state(ScanState::fault, r.error().message);
-      return false;
-    }
-    level.hits.push_back(hit);
-    parts_.record->set_hits(finished_hits + level.hits.size());
+    motion(run).forget();  // the operator moved it
   }
+}
+
+void ScanSession::leave_level(Run& run, double z, const std::vector<drivers::Vec3>& way) {
   // Out the way the walker came in, so the climb to clearance is free (a
-  // hole that narrows upward, an overhang). A refused move here costs no
-  // data: the next level's first move lifts from wherever the stylus is.
-  for (const auto& waypoint : walker->leave()) {
-    auto r = drivers::wait<drivers::Vec3>(
-        [&](auto handler) { parts_.device->move_to(waypoint, config_.machine.travel_feed_mm_per_min, handler); });
-    if (!r) {
-      if (parts_.log) parts_.log->warn("level {}: leaving the part: {}", level.z, r.error().message);
-      (void)drivers::wait<void>([&](auto handler) { parts_.device->clear_alarm(handler); });
-      break;
+  // hole that narrows upward, an overhang). The first leg, from wherever the
+  // last probe left the stylus, is guarded; when it or any other is blocked,
+  // back along the trail. A failure here costs no data: the next level's
+  // first move rises from wherever the stylus is, by the same rules.
+  auto& stylus = motion(run);
+  auto warn = [&](const std::string& what) {
+    if (parts_.log) parts_.log->warn("level {}: leaving the part: {}", z, what);
+    (void)drivers::wait<void>([&](auto handler) { parts_.device->clear_alarm(handler); });
+  };
+  bool retrace = false;
+  for (std::size_t i = 0; i < way.size() && !retrace; ++i) {
+    if (i == 0) {
+      auto r = stylus.guarded(way[i], config_.machine.travel_feed_mm_per_min);
+      if (r && !r->touched) continue;
+      if (!r && r.error().code != drivers::DeviceError::probe_in_contact) return warn(r.error().message);
+    } else {
+      auto r = stylus.move(way[i]);
+      if (r) continue;
+      if (r.error().code != drivers::DeviceError::probe_in_contact) return warn(r.error().message);
     }
+    if (parts_.log) parts_.log->debug("level {}: the way out is blocked: back along the stylus's trail", z);
+    retrace = true;
   }
-  return true;
+  if (!retrace) return;
+  (void)drivers::wait<void>([&](auto handler) { parts_.device->clear_alarm(handler); });
+  if (auto r = stylus.retrace(); !r) warn(r.error().message);
+  else if (auto up = stylus.rise(config_.machine.clearance_z); !up) warn(up.error().message);
 }
 
 bool ScanSession::trace_level(Run& run, Level& level, std::uint64_t finished_hits) {

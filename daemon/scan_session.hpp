@@ -28,6 +28,7 @@
 #include "daemon/planner.hpp"
 #include "daemon/scan_record.hpp"
 #include "daemon/service.hpp"
+#include "daemon/stylus_motion.hpp"
 #include "daemon/trace_stream.hpp"
 #include "drivers/device.hpp"
 #include "reconstruct/contour_set.hpp"
@@ -113,6 +114,9 @@ private:
   bool walk_level(Run& run, Level& level, std::uint64_t finished_hits);   ///< tables: probe moves
   bool trace_level(Run& run, Level& level, std::uint64_t finished_hits);  ///< arms: the operator's traces
   bool probe_once(Run& run, const ProbeMove& move, ProbeReport& report);
+  /// Out of the part the way the walker came in, or back along the trail.
+  void leave_level(Run& run, double z, const std::vector<drivers::Vec3>& way);
+  StylusMotion& motion(Run& run);
   bool checkpoint();
   bool fault(Run& run, const drivers::Error& error);
   void set_state(protocol::ScanState state, const std::string& reason = {});

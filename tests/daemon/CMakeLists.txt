@@ -10,5 +10,6 @@ lamina_add_test_binary(daemon
     planner_test.cpp
     scan_session_test.cpp
     stylus_compensation_test.cpp
+    stylus_motion_test.cpp
   DEPS lamina_daemon
 )

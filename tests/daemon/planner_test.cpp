@@ -27,9 +27,12 @@ struct Oracle {
       const Vec3& p = move.travel[i];
       EXPECT_TRUE(envelope.contains(p)) << p.x << "," << p.y << "," << p.z;
       const bool at_level = std::fabs(from.z - level_z) < 1e-9 && std::fabs(p.z - level_z) < 1e-9;
-      if (at_level && first_crossing(from, p)) {
-        if (i + 1 < move.travel.size()) ++collisions;  // an unguarded leg hit the part
-        else return {ProbeReport::Kind::blocked, from};  // the guarded last leg stops on touch
+      if (auto t = at_level ? first_crossing(from, p) : std::nullopt) {
+        if (i + 1 < move.travel.size()) {
+          ++collisions;  // an unguarded leg hit the part
+        } else {         // the guarded last leg stops on touch, and says where
+          return {ProbeReport::Kind::blocked, {from.x + *t * (p.x - from.x), from.y + *t * (p.y - from.y), level_z}, true};
+        }
       }
       from = p;
     }
@@ -236,6 +239,64 @@ TEST(ContourFollower, FollowsAPlusShapeIntoItsConcaveCorners) {
   ASSERT_EQ(level.contours.size(), 1u);
   // Plus of area 2000 and perimeter 240 grown by 1 mm: about 2000 + 240 + pi.
   EXPECT_NEAR(std::fabs(reconstruct::signed_area(level.contours[0].points)), 2243, 0.03 * 2243);
+  EXPECT_EQ(oracle.collisions, 0u);
+}
+
+TEST(ContourFollower, FollowsASlotNarrowerThanItsApproach) {
+  // A 60 x 40 block with a slot 6 mm wide cut 30 mm in from its right side,
+  // grown by a 1 mm ball: 4 mm of room for the ball centre in the slot,
+  // less than the 5 mm approach. Starting each probe 5 mm out puts the
+  // start beyond the slot's far wall; the guarded leg meets that wall and
+  // the follower starts nearer instead of cutting across the slot's mouth.
+  auto material = [](Point2 p) {
+    const double dx = std::max({120 - p.x, p.x - 180, 0.0}), dy = std::max({130 - p.y, p.y - 170, 0.0});
+    const bool in_block = std::hypot(dx, dy) < 1;
+    const bool in_slot = p.x > 151 && p.y > 148 && p.y < 152;
+    return in_block && !in_slot;
+  };
+  Oracle oracle{material};
+  auto o = options();
+  o.approach = 5;
+  o.retract = 1;
+  ContourFollower follower(10, o);
+  run(follower, oracle);
+  ASSERT_EQ(follower.contours().size(), 1u);
+  EXPECT_EQ(follower.open_contours(), 0u);
+  const auto level = assemble_level(follower.hits(), 10, PlaneFrame{}, {2, 3, 0, 3, true});
+  ASSERT_EQ(level.contours.size(), 1u);
+  // Grown block 62 x 42 less its rounded corners, less the slot's 30 x 4:
+  // 2603 - 120 = 2483. Across the mouth it would be 2603.
+  EXPECT_NEAR(std::fabs(reconstruct::signed_area(level.contours[0].points)), 2483, 40);
+  // Hits on both walls deep in the slot.
+  int upper = 0, lower = 0;
+  for (const auto& hit : follower.hits()) {
+    if (hit.position.x < 160 || hit.position.x > 175) continue;
+    upper += std::fabs(hit.position.y - 152) < 0.05;
+    lower += std::fabs(hit.position.y - 148) < 0.05;
+  }
+  EXPECT_GE(upper, 5);
+  EXPECT_GE(lower, 5);
+  EXPECT_EQ(oracle.collisions, 0u);
+}
+
+TEST(ContourFollower, FindsABodyHiddenFromEverySeedLine) {
+  // A small disc at the centre with four discs around it: every seed line
+  // that would reach the centre meets one of the four first, from both
+  // ends (as strands of a knot hide one another). The follower comes down
+  // in the gap between two known contours and finds the fifth.
+  auto five = [](Point2 p) {
+    return disc({150, 150}, 5)(p) || disc({130, 150}, 6)(p) || disc({170, 150}, 6)(p) || disc({150, 130}, 6)(p) ||
+           disc({150, 170}, 6)(p);
+  };
+  Oracle oracle{five};
+  ContourFollower follower(10, options());
+  run(follower, oracle);
+  ASSERT_EQ(follower.contours().size(), 5u);
+  EXPECT_EQ(follower.open_contours(), 0u);
+  bool centre = false;
+  for (const auto& contour : follower.contours())
+    centre = centre || std::fabs(radius_about(contour.front().position, {150, 150}) - 5) < 0.05;
+  EXPECT_TRUE(centre);
   EXPECT_EQ(oracle.collisions, 0u);
 }
 

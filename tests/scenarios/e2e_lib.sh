@@ -114,7 +114,7 @@ e2e_path_keys() {
 e2e_common_keys() {
   echo 'daemon.listen="127.0.0.1:0"'
   echo "daemon.state_dir=\"$work/state${1:+-$1}\""
-  echo 'daemon.log_level="info"'
+  echo "daemon.log_level=\"${LAMINA_E2E_LOG_LEVEL:-info}\""
   echo "auth.tokens_file=\"$work/tokens\""
 }
 

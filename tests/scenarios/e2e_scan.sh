@@ -32,19 +32,13 @@ time_scale=2000   # machine time runs this much faster than real time
 # Known limitations of the reconstruction met on these scans: "PATH PART
 # CHECK what was measured". CHECK is one of the names the checks print.
 known_gaps=(
-  # A laminad bug, not a reconstruction limit (measured under ASan,
-  # 2026-12-14): a probe that misses under an overhang leaves the stylus
-  # there; the straight lift before the next move is refused (contact),
-  # counted as "blocked", and every later level comes back empty (437 tries
-  # on handle from z = 35, knot1 from z = 15); the scan still ends "done".
-  "sim handle levels 18 of 39 planned levels have contours"
-  "sim handle volume 88,004 mm3 of 206,861 (-57.5 %)"
-  "sim handle hausdorff H 45.3 mm (bound 2.0)"
-  "sim knot1 levels 7 of 23 planned levels have contours"
-  "sim knot1 components 3"
-  "sim knot1 genus 0 (true 1)"
-  "sim knot1 volume 24,238 mm3 of 95,175 (-74.5 %)"
-  "sim knot1 hausdorff H 33.5 mm (bound 2.0)"
+  # Measured under ASan, 2026-12-14. Every level of handle has its contour
+  # and the volume is within 1 %, but the skin between z = 43 and 45 near
+  # (107-116, 161) lies 6.4 mm from the part: at z = 45 the follower passes
+  # a groove the part has there (section 3,401 mm2 where the part's is
+  # 3,271). Why it is not followed there (it is at z = 35-43) is not known
+  # yet.
+  "sim handle hausdorff H 6.8 mm (bound 2.0)"
 )
 
 # part_spec PART: object (lamina-sim --object), size_mm (largest extent after
