@@ -12,6 +12,7 @@ lamina_add_library(lamina_daemon
     scan_parts.cpp
     scan_record.cpp
     scan_session.cpp
+    scan_settings.cpp
     trace_stream.cpp
     service.cpp
     plane_frame.cpp

@@ -15,6 +15,7 @@
 #include "daemon/level_assembly.hpp"
 #include "daemon/planner.hpp"
 #include "daemon/scan_parts.hpp"
+#include "daemon/scan_settings.hpp"
 #include "drivers/sync.hpp"
 #include "reconstruct/skin.hpp"
 
@@ -72,6 +73,15 @@ struct ScanSession::Run {
 };
 
 ScanSession::ScanSession(Config config, ScanSessionParts parts) : config_(std::move(config)), parts_(std::move(parts)) {}
+
+void ScanSession::adopt_settings(const Config& config) {
+  // Only between scans (no worker runs): the walker and the assembler are
+  // made from the settings the scan runs with, not those of the file.
+  config_.scan = config.scan;
+  config_.probe = config.probe;
+  parts_.walker = make_walker_factory(config_);
+  parts_.assembler = make_level_assembler(config_);
+}
 
 ScanSession::~ScanSession() {
   {
@@ -143,10 +153,9 @@ protocol::Result<std::string> ScanSession::start(const std::optional<nlohmann::j
   auto journal = Journal::create(run->dir / k_journal_name, parts_.log);
   if (!journal) return ServiceError{ServiceErrorKind::internal, journal.error().message};
   run->journal = std::move(journal).value();
-  nlohmann::json plan_text = {{"z_min", config.scan.z_min}, {"z_max", config.scan.z_max}};
-  if (auto r = run->journal->append(journal::ScanStart{run->id, plan_text.dump(), run->planned}); !r)
+  if (auto r = run->journal->append(journal::ScanStart{run->id, scan_settings(config).dump(), run->planned}); !r)
     return ServiceError{ServiceErrorKind::internal, r.error().message};
-  config_.scan = config.scan;
+  adopt_settings(config);
   const std::string id = run->id;
   parts_.record->begin_scan(run->id, static_cast<int>(run->planned.size()));
   launch(std::move(run));
@@ -569,6 +578,30 @@ std::optional<std::string> ScanSession::resume_from_journal() {
     const auto& records = scanned->records;
     if (records.empty() || !std::holds_alternative<journal::ScanStart>(records.front())) continue;
     if (std::holds_alternative<journal::ScanEnd>(records.back())) return std::nullopt;  // newest scan is finished
+
+    // The scan goes on with the settings it began with.
+    Config settings = config_;
+    try {
+      const auto restore = restore_scan_settings(std::get<journal::ScanStart>(records.front()).plan, settings);
+      if (!restore.resumable) {
+        std::string why;
+        for (const auto& r : restore.refused) why += (why.empty() ? "" : "; ") + r;
+        const std::string text = "scan " + dir->filename().string() + " is unfinished but cannot resume: " + why +
+                                 ": its hits would not match new ones. Its journal stays in " + dir->string() +
+                                 "; restore the old setting to finish it";
+        if (parts_.log) parts_.log->error("{}", text);
+        parts_.record->warning(text);
+        return std::nullopt;
+      }
+      for (const auto& r : restore.restored)
+        if (parts_.log) parts_.log->info("resuming {} with its own {}", dir->filename().string(), r);
+    } catch (const std::exception& e) {
+      if (parts_.log)
+        parts_.log->warn("scan {}: cannot read its journaled settings ({}): resuming with the config's",
+                         dir->filename().string(), e.what());
+      settings = config_;
+    }
+    adopt_settings(settings);
 
     Replay replay;
     auto journal = Journal::open(*dir / k_journal_name, replay, parts_.log);

@@ -70,6 +70,8 @@ using LevelAssembler =
 
 struct ScanSessionParts {
   std::shared_ptr<drivers::Device> device;
+  /// Re-made from the scan's own settings when a scan starts or resumes
+  /// (make_walker_factory, make_level_assembler).
   WalkerFactory walker;
   LevelAssembler assembler;
   std::shared_ptr<ScanRecord> record;
@@ -117,6 +119,9 @@ private:
   /// Out of the part the way the walker came in, or back along the trail.
   void leave_level(Run& run, double z, const std::vector<drivers::Vec3>& way);
   StylusMotion& motion(Run& run);
+  /// The [scan] and [probe] settings a scan runs with (a plan's, or those
+  /// its journal began with); the walker and the assembler are re-made.
+  void adopt_settings(const Config& config);
   bool checkpoint();
   bool fault(Run& run, const drivers::Error& error);
   void set_state(protocol::ScanState state, const std::string& reason = {});

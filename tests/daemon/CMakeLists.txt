@@ -9,6 +9,7 @@ lamina_add_test_binary(daemon
     plane_frame_test.cpp
     planner_test.cpp
     scan_session_test.cpp
+    scan_settings_test.cpp
     stylus_compensation_test.cpp
     stylus_motion_test.cpp
   DEPS lamina_daemon

@@ -37,33 +37,40 @@ using protocol::ScanState;
 constexpr double k_radius = 20;   // sphere:20 placed with its bottom at z = 0
 constexpr double k_spacing = 4;   // mm between levels
 
-std::string config_text(const std::filesystem::path& state_dir, double time_scale, const std::string& strategy) {
+/// The test scan: levels 2..38 every 4 mm over an 80 mm square region.
+/// `machine`: the [machine] lines (and sub-tables) of the machine used;
+/// `tail`: the tables after [scan].
+std::string scan_config_text(const std::filesystem::path& state_dir, const std::string& machine,
+                             const std::string& strategy, double point_spacing, const std::string& tail) {
   return R"([daemon]
 listen = "127.0.0.1:0"
 state_dir = ")" + state_dir.string() + R"("
 [machine]
-driver = "sim"
 envelope_min = [0, 0, 0]
 envelope_max = [300, 300, 200]
 clearance_z = 150
-timeout_s = 10
-[probe]
+)" + machine + R"([probe]
 stylus_radius = 1.0
 [scan]
 z_min = 2.0
 z_max = 38.0
 spacing = 4.0
 strategy = ")" + strategy + R"("
-point_spacing = 3.0
+point_spacing = )" + std::to_string(point_spacing) + R"(
 region_min = [110, 110]
 region_max = [190, 190]
 adaptive = false
-[sim]
+)" + tail;
+}
+
+/// The in-process simulated table probing sphere:20.
+std::string config_text(const std::filesystem::path& state_dir, double time_scale, const std::string& strategy) {
+  return scan_config_text(state_dir, "driver = \"sim\"\ntimeout_s = 10\n", strategy, 3.0, R"([sim]
 object = "sphere:20"
 place = [150, 150, 0]
 noise = 0.0
 seed = 7
-time_scale = )" + std::to_string(time_scale) + "\n";
+time_scale = )" + std::to_string(time_scale) + "\n");
 }
 
 class ScanSessionTest : public ::testing::Test {
@@ -262,6 +269,57 @@ TEST_F(ScanSessionTest, ResumesAnInterruptedScanFromItsJournal) {
   EXPECT_FALSE(session_->resume_from_journal());
 }
 
+TEST_F(ScanSessionTest, AResumedScanKeepsThePlanItWasStartedWith) {
+  build(2000);
+  // Through the API: points every 1.5 mm where the config says 3. Radial
+  // rays on this region: 83 a level at 1.5 mm, 41 at 3.
+  ASSERT_TRUE(session_->start(nlohmann::json{{"point_spacing", 1.5}}).ok());
+  for (int i = 0; i < 4000 && record_->status().levels_done < 3; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  session_->shutdown();
+  const auto before = record_->status();
+  ASSERT_GE(before.levels_done, 1);
+  ASSERT_LT(before.levels_done, 10) << "the scan finished before it could be interrupted";
+
+  // A new daemon with the same config file, which still says 3 mm.
+  session_.reset();
+  record_ = std::make_shared<ScanRecord>(hub_);
+  session_ = std::make_unique<ScanSession>(
+      config_, ScanSessionParts{device_, make_walker_factory(config_), make_level_assembler(config_), record_, nullptr});
+  ASSERT_TRUE(session_->resume_from_journal());
+  EXPECT_EQ(session_->wait(), ScanState::done);
+  const auto report = record_->report();
+  ASSERT_EQ(report["levels"].size(), 10u);
+  for (const auto& level : report["levels"])
+    EXPECT_GT(level["points"].get<int>(), 70) << "level z=" << level["z"] << " was probed at 3 mm, not 1.5";
+}
+
+TEST_F(ScanSessionTest, AnotherStylusDoesNotResumeTheOldOnesScan) {
+  build(2000);
+  ASSERT_TRUE(session_->start(std::nullopt).ok());
+  for (int i = 0; i < 4000 && record_->status().levels_done < 2; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  session_->shutdown();
+  ASSERT_LT(record_->status().levels_done, 10) << "the scan finished before it could be interrupted";
+  const auto dir = session_->scan_dir();
+
+  // The technician changed the stylus and the config while the daemon was down.
+  session_.reset();
+  Config other = config_;
+  other.probe.stylus_radius = 1.5;
+  record_ = std::make_shared<ScanRecord>(hub_);
+  session_ = std::make_unique<ScanSession>(
+      other, ScanSessionParts{device_, make_walker_factory(other), make_level_assembler(other), record_, nullptr});
+  EXPECT_FALSE(session_->resume_from_journal());
+  const auto warnings = ::testing::PrintToString(record_->status().warnings);
+  EXPECT_NE(warnings.find("cannot resume: probe.stylus_radius was 1, is now 1.5"), std::string::npos) << warnings;
+  // Its journal is kept as it was: still unfinished.
+  auto journal = read_journal(dir / "journal.lj");
+  ASSERT_TRUE(journal);
+  ASSERT_FALSE(journal->records.empty());
+  EXPECT_FALSE(std::holds_alternative<journal::ScanEnd>(journal->records.back()));
+}
+
 std::string file_bytes(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
@@ -347,30 +405,10 @@ private:
   std::thread thread_;
 };
 
+/// The arm on the emulator's pty, tracing by hand.
 std::string arm_config_text(const std::filesystem::path& state_dir, const std::filesystem::path& link) {
-  return R"([daemon]
-listen = "127.0.0.1:0"
-state_dir = ")" + state_dir.string() + R"("
-[machine]
-kind = "arm"
-driver = "arm"
-envelope_min = [0, 0, 0]
-envelope_max = [300, 300, 200]
-clearance_z = 150
-[machine.serial]
-device = ")" + link.string() + R"("
-[probe]
-stylus_radius = 1.0
-[scan]
-z_min = 2.0
-z_max = 38.0
-spacing = 4.0
-strategy = "trace"
-point_spacing = 2.0
-region_min = [110, 110]
-region_max = [190, 190]
-adaptive = false
-)";
+  return scan_config_text(state_dir, "kind = \"arm\"\ndriver = \"arm\"\n[machine.serial]\ndevice = \"" + link.string() + "\"\n",
+                          "trace", 2.0, "");
 }
 
 TEST_F(ScanSessionTest, TracesASphereWithTheArmIntoAClosedSkin) {
