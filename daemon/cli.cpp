@@ -11,7 +11,9 @@ const char* const k_laminad_usage =
     "  --config FILE      the TOML configuration (see config/)\n"
     "  --once             start the configured scan at once and exit when it ends\n"
     "                     (0 when done, non-zero on a fault)\n"
-    "  --out DIR          where --once writes mesh.ply and report.json\n"
+    "  --out DIR          where --once writes mesh.ply and report.json; those of an\n"
+    "                     earlier run are removed first, so they are there only when\n"
+    "                     this scan is done\n"
     "  --log-level LEVEL  trace|debug|info|warn|error|critical|off\n"
     "  --help             show this text\n"
     "  --version          show the version\n";

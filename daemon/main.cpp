@@ -48,6 +48,17 @@ int main(int argc, char** argv) {
     return 0;
   }
 
+  if (line.once && line.out_dir) {
+    // What DIR holds after this run is this run's: results appear there when
+    // its scan is done, and an earlier run's must not pass for them (that
+    // run's own copies stay in its scan folder under state_dir).
+    // A scan folder is left alone: its results are the only copy.
+    const std::filesystem::path out(*line.out_dir);
+    std::error_code ec;
+    if (!std::filesystem::exists(out / "journal.lj", ec))
+      for (const char* name : {"mesh.ply", "report.json"}) std::filesystem::remove(out / name, ec);
+  }
+
   Config config;
   try {
     config = load_config(line.config_path);
@@ -175,6 +186,9 @@ int main(int argc, char** argv) {
         log->error("scan ended in state {}{}", lamina::protocol::to_string(state),
                    record->status().fault_reason.empty() ? "" : ": " + record->status().fault_reason);
         exit_code = 1;
+        // A done scan that could not write all of its results leaves none.
+        std::error_code ec;
+        if (line.out_dir) std::filesystem::remove(out / "mesh.ply", ec);
       }
     }
   } else {

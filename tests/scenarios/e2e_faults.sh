@@ -41,6 +41,8 @@ make_config() {
 # printed; STATUS, when given, is the exit status wanted.
 expect_failure() {
   local name=$1 word=$2 want=${3:-} out=$work/out-$1 said
+  # An earlier run's results in --out must not pass for this one's.
+  mkdir -p "$out" && echo stale >"$out/mesh.ply" && echo stale >"$out/report.json"
   e2e_run_daemon "$work/$name.toml" "$out" $((k_bound_s + 30))
   cp "$work/laminad.log" "$work/laminad-$name.log"
   said=$(grep -a -E 'error|laminad:' "$work/laminad.log" | tail -n 1 | cat -v)
@@ -59,8 +61,8 @@ expect_failure() {
   [ "$lines" -le 200 ] || fail "$name: $lines log lines (bound 200)"
   local report; report=$(sanitizer_report "$work/laminad.log")
   [ -z "$report" ] || fail "$name: sanitizer report: $report"
-  [ ! -e "$out/mesh.ply" ] || fail "$name: left $out/mesh.ply"
-  [ ! -e "$out/report.json" ] || fail "$name: left $out/report.json"
+  [ ! -e "$out/mesh.ply" ] || fail "$name: left $out/mesh.ply (an earlier run's)"
+  [ ! -e "$out/report.json" ] || fail "$name: left $out/report.json (an earlier run's)"
 }
 
 # line_of NAME KEY: the line of KEY's assignment in $work/NAME.toml.
