@@ -7,6 +7,7 @@ lamina_add_library(lamina_sim
     grbl_emulator.cpp
     machine.cpp
     modbus_emulator.cpp
+    option_values.cpp
     part.cpp
     part_spec.cpp
     primitives.cpp

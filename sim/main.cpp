@@ -25,6 +25,7 @@
 #include "sim/machine.hpp"
 #include "sim/modbus_emulator.hpp"
 #include "sim/part.hpp"
+#include "sim/option_values.hpp"
 #include "sim/part_spec.hpp"
 
 namespace {
@@ -69,34 +70,6 @@ struct UsageError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-double to_number(const std::string& option, const std::string& text) {
-  std::size_t used = 0;
-  double v = 0;
-  try {
-    v = std::stod(text, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used != text.size() || text.empty() || !std::isfinite(v))
-    throw UsageError(option + ": '" + text + "' is not a number");
-  return v;
-}
-
-std::vector<double> to_numbers(const std::string& option, const std::string& text, char separator, std::size_t count) {
-  std::vector<double> out;
-  std::size_t start = 0;
-  for (;;) {
-    const auto at = text.find(separator, start);
-    out.push_back(to_number(option, text.substr(start, at == std::string::npos ? std::string::npos : at - start)));
-    if (at == std::string::npos) break;
-    start = at + 1;
-  }
-  if (out.size() != count)
-    throw UsageError(option + ": expected " + std::to_string(count) + " numbers separated by '" + separator + "', got '" +
-                     text + "'");
-  return out;
-}
-
 struct CommandLine {
   std::string object, protocol, pty, listen, fault_text, log_level = "info";
   double scale = 1, stylus_radius = 1, noise = 0, time_scale = 1;
@@ -117,10 +90,10 @@ CommandLine parse(int argc, char** argv) {
     };
     if (arg == "--object") c.object = value();
     else if (arg == "--scale") {
-      c.scale = to_number(arg, value());
+      c.scale = lamina::sim::option_number(arg, value());
       if (!(c.scale > 0)) throw UsageError("--scale must be positive");
     } else if (arg == "--place") {
-      const auto v = to_numbers(arg, value(), ',', 3);
+      const auto v = lamina::sim::option_numbers(arg, value(), ',', 3);
       c.place = {v[0], v[1], v[2]};
     } else if (arg == "--protocol") {
       c.protocol = value();
@@ -129,25 +102,25 @@ CommandLine parse(int argc, char** argv) {
     } else if (arg == "--pty") c.pty = value();
     else if (arg == "--listen") c.listen = value();
     else if (arg == "--stylus-radius") {
-      c.stylus_radius = to_number(arg, value());
+      c.stylus_radius = lamina::sim::option_number(arg, value());
       if (!(c.stylus_radius > 0)) throw UsageError("--stylus-radius must be positive");
     } else if (arg == "--noise") {
-      c.noise = to_number(arg, value());
+      c.noise = lamina::sim::option_number(arg, value());
       if (c.noise < 0) throw UsageError("--noise must not be negative");
     } else if (arg == "--seed") {
-      const double s = to_number(arg, value());
+      const double s = lamina::sim::option_number(arg, value());
       if (s < 0 || s != std::floor(s)) throw UsageError("--seed must be a non-negative integer");
       c.seed = static_cast<std::uint64_t>(s);
     } else if (arg == "--fault") c.fault_text = value();
     else if (arg == "--time-scale") {
-      c.time_scale = to_number(arg, value());
+      c.time_scale = lamina::sim::option_number(arg, value());
       if (!(c.time_scale > 0)) throw UsageError("--time-scale must be positive");
     } else if (arg == "--trace-levels") {
-      auto v = to_numbers(arg, value(), ':', 3);
+      auto v = lamina::sim::option_numbers(arg, value(), ':', 3);
       if (!(v[2] > 0) || v[1] < v[0]) throw UsageError("--trace-levels: need FROM <= TO and STEP > 0");
       c.trace_levels = v;
     } else if (arg == "--envelope") {
-      c.envelope = to_numbers(arg, value(), ',', 6);
+      c.envelope = lamina::sim::option_numbers(arg, value(), ',', 6);
       if (!(c.envelope[0] < c.envelope[3] && c.envelope[1] < c.envelope[4] && c.envelope[2] < c.envelope[5]))
         throw UsageError("--envelope: each minimum must be below its maximum");
     } else if (arg == "--allow-open") c.allow_open = true;
@@ -167,7 +140,7 @@ CommandLine parse(int argc, char** argv) {
 std::pair<std::string, int> split_listen(const std::string& text, int default_port) {
   const auto colon = text.rfind(':');
   if (colon == std::string::npos) return {text, default_port};
-  const double port = to_number("--listen", text.substr(colon + 1));
+  const double port = lamina::sim::option_number("--listen", text.substr(colon + 1));
   if (port < 0 || port > 65535 || port != std::floor(port)) throw UsageError("--listen: bad port in '" + text + "'");
   return {text.substr(0, colon), static_cast<int>(port)};
 }

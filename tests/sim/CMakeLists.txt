@@ -5,6 +5,7 @@ lamina_add_test_binary(sim
     grbl_emulator_test.cpp
     machine_test.cpp
     modbus_emulator_test.cpp
+    option_values_test.cpp
     part_spec_test.cpp
     part_test.cpp
     primitives_test.cpp

@@ -15,6 +15,7 @@ set(lamina_uninstrumented -O2 -fno-sanitize=all)
 add_library(lamina_meshcheck_geometry STATIC
   ${PROJECT_SOURCE_DIR}/reconstruct/mesh_check.cpp
   ${PROJECT_SOURCE_DIR}/reconstruct/mesh_io.cpp
+  ${PROJECT_SOURCE_DIR}/sim/option_values.cpp
   ${PROJECT_SOURCE_DIR}/sim/part.cpp
   ${PROJECT_SOURCE_DIR}/sim/part_spec.cpp
   ${PROJECT_SOURCE_DIR}/sim/primitives.cpp

@@ -31,6 +31,7 @@
 
 #include "reconstruct/mesh_check.hpp"
 #include "reconstruct/mesh_io.hpp"
+#include "sim/option_values.hpp"
 #include "sim/part.hpp"
 
 namespace {
@@ -68,19 +69,6 @@ struct Options {
   bool describe = false;
 };
 
-double to_number(const std::string& option, const std::string& text) {
-  std::size_t used = 0;
-  double v = 0;
-  try {
-    v = std::stod(text, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (text.empty() || used != text.size() || !std::isfinite(v))
-    throw UsageError(option + ": '" + text + "' is not a number");
-  return v;
-}
-
 Options parse(int argc, char** argv) {
   Options o;
   for (int i = 1; i < argc; ++i) {
@@ -92,22 +80,13 @@ Options parse(int argc, char** argv) {
     if (arg == "--object") {
       o.object = value();
     } else if (arg == "--scale") {
-      o.scale = to_number(arg, value());
+      o.scale = lamina::sim::option_number(arg, value());
       if (!(o.scale > 0)) throw UsageError("--scale must be positive");
     } else if (arg == "--place") {
-      const std::string text = value();
-      std::vector<double> v;
-      std::size_t start = 0;
-      for (;;) {
-        const auto comma = text.find(',', start);
-        v.push_back(to_number(arg, text.substr(start, comma == std::string::npos ? std::string::npos : comma - start)));
-        if (comma == std::string::npos) break;
-        start = comma + 1;
-      }
-      if (v.size() != 3) throw UsageError("--place: expected X,Y,Z, got '" + text + "'");
+      const auto v = lamina::sim::option_numbers(arg, value(), ',', 3);
       o.place = {v[0], v[1], v[2]};
     } else if (arg == "--precision") {
-      o.precision_mm = to_number(arg, value());
+      o.precision_mm = lamina::sim::option_number(arg, value());
       if (!(o.precision_mm > 0)) throw UsageError("--precision must be positive");
     } else if (arg == "--describe") {
       o.describe = true;
@@ -224,6 +203,8 @@ int main(int argc, char** argv) {
   try {
     options = parse(argc, argv);
   } catch (const UsageError& e) {
+    return fail(e.what());
+  } catch (const sim::OptionError& e) {
     return fail(e.what());
   }
 
