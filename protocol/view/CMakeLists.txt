@@ -11,6 +11,7 @@ endif()
 set(_assets
   "/|${_view_dir}/index.html|text/html"
   "/view/app.js|${_view_dir}/app.js|text/javascript"
+  "/view/ply.js|${_view_dir}/ply.js|text/javascript"
   "/view/style.css|${_view_dir}/style.css|text/css"
   "/view/three/three.module.js|${_three}/build/three.module.js|text/javascript"
   "/view/three/three.core.js|${_three}/build/three.core.js|text/javascript"

@@ -4,6 +4,7 @@
 import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 import { PLYLoader } from 'three/addons/loaders/PLYLoader.js';
+import { parseSkinPly } from './ply.js';
 
 const $ = (id) => document.getElementById(id);
 const TOKEN_KEY = 'lamina.token';
@@ -97,12 +98,18 @@ const stylus = new THREE.Mesh(new THREE.SphereGeometry(1.5, 16, 12),
 stylus.visible = false;
 scene.add(stylus);
 let fitted = false;
+// Drawn only when something changed (the camera, the skin, the contours,
+// the stylus, the size): a frame of a 200,000-triangle skin is costly on a
+// tablet or a software renderer, and an idle page should cost nothing.
+let dirty = true;
+function invalidate() { dirty = true; }
 
 function resize() {
   const box = $('viewport').getBoundingClientRect();
   renderer.setSize(box.width, box.height, false);
   camera.aspect = box.width / Math.max(box.height, 1);
   camera.updateProjectionMatrix();
+  invalidate();
 }
 window.addEventListener('resize', resize);
 resize();
@@ -120,12 +127,15 @@ function fit() {
   camera.near = distance / 100;
   camera.far = distance * 100;
   camera.updateProjectionMatrix();
+  invalidate();
   return true;
 }
 $('fit').addEventListener('click', fit);
 
 renderer.setAnimationLoop(() => {
-  controls.update();
+  const moved = controls.update();  // true while the camera moves (damping included)
+  if (!moved && !dirty) return;
+  dirty = false;
   renderer.render(scene, camera);
 });
 
@@ -150,6 +160,7 @@ function renderStatus(status) {
   if (Array.isArray(position) && position.length === 3) {
     stylus.position.set(position[0], position[1], position[2]);
     stylus.visible = true;
+    invalidate();
   }
   if (status.mesh_revision && status.mesh_revision !== view.revision) loadMesh();
 }
@@ -171,10 +182,15 @@ function loadMesh() {
       if (response.status === 404) return;   // no mesh yet
       if (!response.ok) throw new Error(`mesh: HTTP ${response.status}`);
       const revision = Number(response.headers.get('X-Lamina-Revision'));
-      const geometry = loader.parse(await response.arrayBuffer());
+      const body = await response.arrayBuffer();
+      const fetched = performance.now();
+      const geometry = parseSkinPly(body) || loader.parse(body);
+      const parsed = performance.now();
       geometry.computeVertexNormals();
+      const shaded = performance.now();
       skin.geometry.dispose();
       skin.geometry = geometry;
+      invalidate();
       view.triangles = geometry.index ? geometry.index.count / 3 : geometry.getAttribute('position').count / 3;
       view.revision = revision;
       view.meshLoads += 1;
@@ -183,7 +199,10 @@ function loadMesh() {
       if (meshEventAt !== null) {
         // Count the frame that draws it (the GPU upload happens there).
         await new Promise((resolve) => requestAnimationFrame(() => requestAnimationFrame(resolve)));
-        view.lastUpdateMs = performance.now() - meshEventAt;
+        const drawn = performance.now();
+        view.lastUpdateMs = drawn - meshEventAt;
+        view.lastUpdatePhases = { fetch: fetched - meshEventAt, parse: parsed - fetched, normals: shaded - parsed,
+          draw: drawn - shaded };
         meshEventAt = null;
       }
       if (!fitted) fitted = fit();
@@ -219,6 +238,7 @@ async function refreshLevels() {
   const levels = await apiJson('/api/v1/levels');
   for (const child of [...contours.children]) { child.geometry.dispose(); child.material.dispose(); }
   contours.clear();
+  invalidate();
   for (const level of levels) {
     const material = new THREE.LineBasicMaterial({ color: levelColour(level) });
     for (const contour of level.contours || []) {
@@ -263,7 +283,7 @@ function onEvent(event) {
     case 'warning': message(event.message || JSON.stringify(event), 'warning'); break;
     case 'fault': message(`fault: ${event.reason || event.message || ''}`, 'fault'); refreshStatus().catch(onError); break;
     case 'stylus':
-      if (Array.isArray(event.position)) { stylus.position.set(...event.position); stylus.visible = true; }
+      if (Array.isArray(event.position)) { stylus.position.set(...event.position); stylus.visible = true; invalidate(); }
       break;
     case 'resync': refreshAll(); break;
     default: break;

@@ -167,18 +167,20 @@ try {
   const big = syntheticPly(200000);
   await page.route('**/api/v1/mesh?*', (route) =>
     route.fulfill({ status: 200, body: big, headers: { 'Content-Type': 'application/octet-stream', 'X-Lamina-Revision': '999999' } }));
-  const samples = [];
+  const runs = [];
   for (let i = 0; i < 5; i++) {
-    const ms = await page.evaluate(async () => {
+    runs.push(await page.evaluate(async () => {
       await window.lamina.reload();
-      return window.lamina.lastUpdateMs;
-    });
-    samples.push(ms);
+      return { ms: window.lamina.lastUpdateMs, phases: window.lamina.lastUpdatePhases };
+    }));
   }
-  samples.sort((a, b) => a - b);
+  runs.sort((a, b) => a.ms - b.ms);
+  const samples = runs.map((r) => r.ms);
   const median = samples[2];
-  writeFileSync(join(outDir, 'budget.txt'), `mesh event -> 200000 triangles drawn: median ${median.toFixed(1)} ms of ${samples.map((s) => s.toFixed(1)).join(', ')}\n`);
-  console.log(`figure: mesh event -> 200000-triangle mesh drawn, median ${median.toFixed(1)} ms (${samples.map((s) => s.toFixed(1)).join(', ')})`);
+  // Where the median run's time went: fetch (event to body), parse, normals, draw (two frames).
+  const phases = Object.entries(runs[2].phases || {}).map(([k, v]) => `${k} ${v.toFixed(1)}`).join(', ');
+  writeFileSync(join(outDir, 'budget.txt'), `mesh event -> 200000 triangles drawn: median ${median.toFixed(1)} ms of ${samples.map((s) => s.toFixed(1)).join(', ')}; median run: ${phases} ms\n`);
+  console.log(`figure: mesh event -> 200000-triangle mesh drawn, median ${median.toFixed(1)} ms (${samples.map((s) => s.toFixed(1)).join(', ')}); median run: ${phases} ms`);
   // The 100 ms budget is a figure, reported, not yet met (see budget.txt);
   // it is not counted as a pass.
   console.log(`${median <= 100 ? 'MET' : 'NOT MET'}: 100 ms budget for a 200,000-triangle mesh (${median.toFixed(1)} ms)`);
