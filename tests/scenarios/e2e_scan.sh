@@ -34,10 +34,12 @@ time_scale=2000   # machine time runs this much faster than real time
 known_gaps=(
   # Measured under ASan, 2026-12-14. Every level of handle has its contour
   # and the volume is within 1 %, but the skin between z = 43 and 45 near
-  # (107-116, 161) lies 6.4 mm from the part: at z = 45 the follower passes
-  # a groove the part has there (section 3,401 mm2 where the part's is
-  # 3,271). Why it is not followed there (it is at z = 35-43) is not known
-  # yet.
+  # (107-116, 161) lies 6.4 mm from the part. A 5.4 mm channel runs into the
+  # part at y = 147-153 up to z = 45.6: followed at z = 35-43, but at z = 45
+  # its ceiling is 0.6 mm above the ball's centre, so the 1 mm ball cannot
+  # enter (our section 3,401 mm2, the part's 3,271). The slab 43-45 then
+  # joins the channel's walls to a contour without it; the tiling there is
+  # the likely cause (not yet confirmed).
   "sim handle hausdorff H 6.8 mm (bound 2.0)"
 )
 
