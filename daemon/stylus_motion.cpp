@@ -54,10 +54,14 @@ Result<ProbeOutcome> StylusMotion::probe(const Vec3& to, double feed_mm_per_min)
 
 Result<ProbeOutcome> StylusMotion::guarded(const Vec3& to, double feed_mm_per_min) {
   ++guarded_;
-  const bool known = !trail_.empty();
-  const Vec3 from = known ? trail_.back() : Vec3{};
+  if (trail_.empty()) {  // where the scan began: ask, so a touch can back off to it
+    auto status = drivers::wait<drivers::DeviceStatus>([&](auto handler) { device_.query_status(handler); });
+    if (!status) return status.error();
+    reached(status->position);
+  }
+  const Vec3 from = trail_.back();
   auto r = probe(to, feed_mm_per_min);
-  if (r && r->touched && known) {
+  if (r && r->touched) {
     // Back where the move started: that much of the segment was free.
     if (auto back = move(from); !back) return back.error();
   }

@@ -108,6 +108,18 @@ TEST_F(StylusMotionTest, AGuardedMoveThatTouchesBacksOffToWhereItStarted) {
   EXPECT_NEAR(p.z, 40, 1e-6);
 }
 
+TEST_F(StylusMotionTest, AGuardedMoveFirstInAScanBacksOffToWhereTheStylusStood) {
+  // Nothing moved through StylusMotion yet: it asks where the stylus is.
+  ASSERT_TRUE(drivers::wait<Vec3>([&](auto h) { device_->move_to({250, 150, 40}, 3000, h); }));
+  StylusMotion stylus(*device_, 120, 3000);
+  auto guarded = stylus.guarded({100, 150, 40}, 300);
+  ASSERT_TRUE(guarded);
+  EXPECT_TRUE(guarded->touched);
+  const Vec3 p = position();
+  EXPECT_NEAR(p.x, 250, 1e-6);
+  EXPECT_NEAR(p.z, 40, 1e-6);
+}
+
 TEST_F(StylusMotionTest, AMissIsOnTheTrailAndTheRetraceEndsAtClearance) {
   StylusMotion stylus(*device_, 120, 3000);
   ASSERT_TRUE(stylus.move({250, 150, 120}));
