@@ -423,13 +423,15 @@ bool ScanSession::walk_level(Run& run, Level& level, std::uint64_t finished_hits
     leave_level(run, level.z, walker->leave());
     if (touches > 0 || misses > 0 || blocks == 0) return true;
     // Not one probe move got as far as probing: the stylus cannot get out
-    // to the part from where it stands. An empty level here would be a lie
-    // (and every later level the same): stop until the operator frees it.
+    // to the part from where it stands, or the search region lies inside
+    // the part. An empty level here would be a lie (and every later level
+    // the same): stop until the operator sees to it.
     auto status = drivers::wait<drivers::DeviceStatus>([&](auto handler) { parts_.device->query_status(handler); });
-    char text[320];
+    char text[400];
     std::snprintf(text, sizeof text,
                   "level z=%.3f: all %zu probe moves were blocked before they reached their start: the stylus "
-                  "cannot get out to the part from (%.3f, %.3f, %.3f); move it clear and resume",
+                  "cannot get out to the part from (%.3f, %.3f, %.3f), or the search region lies inside the part; "
+                  "move it clear or correct scan.region_min / region_max, and resume",
                   level.z, blocks, status ? status->position.x : NAN, status ? status->position.y : NAN,
                   status ? status->position.z : NAN);
     if (!fault(run, drivers::make_error(drivers::DeviceError::alarm, text))) return false;

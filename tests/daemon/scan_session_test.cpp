@@ -105,6 +105,23 @@ protected:
         config_, ScanSessionParts{device_, make_walker_factory(config_), make_level_assembler(config_), record_, nullptr});
   }
 
+  /// Lets `levels` levels land, then stops the way SIGTERM does; the scan
+  /// must still be unfinished.
+  void interrupt_after(int levels) {
+    for (int i = 0; i < 4000 && record_->status().levels_done < levels; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    session_->shutdown();
+    ASSERT_GE(record_->status().levels_done, 1);
+    ASSERT_LT(record_->status().levels_done, 10) << "the scan finished before it could be interrupted";
+  }
+  /// A new daemon on the same device: a fresh record and session with `config`.
+  void restart(const Config& config) {
+    session_.reset();
+    record_ = std::make_shared<ScanRecord>(hub_);
+    session_ = std::make_unique<ScanSession>(
+        config, ScanSessionParts{device_, make_walker_factory(config), make_level_assembler(config), record_, nullptr});
+  }
+
   ScanState wait_for(std::initializer_list<ScanState> states) {
     for (int i = 0; i < 6000; ++i) {
       const auto s = session_->state();
@@ -213,6 +230,23 @@ TEST_F(ScanSessionTest, ContourFollowFindsTheHoleOfALyingTorusFromAbove) {
   expect_closed_skin(1);
 }
 
+TEST_F(ScanSessionTest, ALevelWhereEveryProbeIsBlockedIsAFaultNotAnEmptyLevel) {
+  // A box wider than the search region: every seed line starts inside it,
+  // so each guarded descent meets its top and no probe gets to probe.
+  std::string text = config_text(dir_ / "state", 0, "contour-follow");
+  const std::string from = "object = \"sphere:20\"";
+  text.replace(text.find(from), from.size(), "object = \"box:120,120,40\"");
+  build_from(text);
+  ASSERT_TRUE(session_->start(std::nullopt).ok());
+  EXPECT_EQ(wait_for({ScanState::fault, ScanState::done}), ScanState::fault);
+  const auto status = record_->status();
+  EXPECT_NE(status.fault_reason.find("level z=2.000: all"), std::string::npos) << status.fault_reason;
+  EXPECT_NE(status.fault_reason.find("probe moves were blocked"), std::string::npos) << status.fault_reason;
+  EXPECT_EQ(status.levels_done, 0);
+  ASSERT_TRUE(session_->abort().ok());
+  EXPECT_EQ(session_->wait(), ScanState::aborted);
+}
+
 TEST_F(ScanSessionTest, RefusesASecondScanWhileOneRuns) {
   build();
   ASSERT_TRUE(session_->start(std::nullopt).ok());
@@ -241,20 +275,11 @@ TEST_F(ScanSessionTest, AbortKeepsWhatWasScanned) {
 TEST_F(ScanSessionTest, ResumesAnInterruptedScanFromItsJournal) {
   build(2000);  // slow enough (about 0.1 s a level) to be interrupted mid-scan
   ASSERT_TRUE(session_->start(std::nullopt).ok());
-  // Let a few levels land, then stop the way SIGTERM does.
-  for (int i = 0; i < 4000 && record_->status().levels_done < 4; ++i)
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  session_->shutdown();
+  ASSERT_NO_FATAL_FAILURE(interrupt_after(4));
   const auto before = record_->status();
-  ASSERT_GE(before.levels_done, 1);
-  ASSERT_LT(before.levels_done, 10) << "the scan finished before it could be interrupted";
   const auto dir = session_->scan_dir();
 
-  // A new daemon: same config, fresh device and record.
-  session_.reset();
-  record_ = std::make_shared<ScanRecord>(hub_);
-  session_ = std::make_unique<ScanSession>(
-      config_, ScanSessionParts{device_, make_walker_factory(config_), make_level_assembler(config_), record_, nullptr});
+  restart(config_);  // a new daemon: same config, fresh record
   const auto resumed = session_->resume_from_journal();
   ASSERT_TRUE(resumed);
   EXPECT_EQ(*resumed, dir.filename().string());
@@ -274,18 +299,9 @@ TEST_F(ScanSessionTest, AResumedScanKeepsThePlanItWasStartedWith) {
   // Through the API: points every 1.5 mm where the config says 3. Radial
   // rays on this region: 83 a level at 1.5 mm, 41 at 3.
   ASSERT_TRUE(session_->start(nlohmann::json{{"point_spacing", 1.5}}).ok());
-  for (int i = 0; i < 4000 && record_->status().levels_done < 3; ++i)
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  session_->shutdown();
-  const auto before = record_->status();
-  ASSERT_GE(before.levels_done, 1);
-  ASSERT_LT(before.levels_done, 10) << "the scan finished before it could be interrupted";
+  ASSERT_NO_FATAL_FAILURE(interrupt_after(3));
 
-  // A new daemon with the same config file, which still says 3 mm.
-  session_.reset();
-  record_ = std::make_shared<ScanRecord>(hub_);
-  session_ = std::make_unique<ScanSession>(
-      config_, ScanSessionParts{device_, make_walker_factory(config_), make_level_assembler(config_), record_, nullptr});
+  restart(config_);  // a new daemon with the same config file, which still says 3 mm
   ASSERT_TRUE(session_->resume_from_journal());
   EXPECT_EQ(session_->wait(), ScanState::done);
   const auto report = record_->report();
@@ -297,19 +313,13 @@ TEST_F(ScanSessionTest, AResumedScanKeepsThePlanItWasStartedWith) {
 TEST_F(ScanSessionTest, AnotherStylusDoesNotResumeTheOldOnesScan) {
   build(2000);
   ASSERT_TRUE(session_->start(std::nullopt).ok());
-  for (int i = 0; i < 4000 && record_->status().levels_done < 2; ++i)
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  session_->shutdown();
-  ASSERT_LT(record_->status().levels_done, 10) << "the scan finished before it could be interrupted";
+  ASSERT_NO_FATAL_FAILURE(interrupt_after(2));
   const auto dir = session_->scan_dir();
 
   // The technician changed the stylus and the config while the daemon was down.
-  session_.reset();
   Config other = config_;
   other.probe.stylus_radius = 1.5;
-  record_ = std::make_shared<ScanRecord>(hub_);
-  session_ = std::make_unique<ScanSession>(
-      other, ScanSessionParts{device_, make_walker_factory(other), make_level_assembler(other), record_, nullptr});
+  restart(other);
   EXPECT_FALSE(session_->resume_from_journal());
   const auto warnings = ::testing::PrintToString(record_->status().warnings);
   EXPECT_NE(warnings.find("cannot resume: probe.stylus_radius was 1, is now 1.5"), std::string::npos) << warnings;
