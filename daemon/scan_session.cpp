@@ -712,9 +712,16 @@ void ScanSession::run_scan(Run& run) {
         if (!refine(between[k], between[k + 1], depth + 1)) return false;
       return true;
     }
-    if (!slab->ambiguous) return true;
+    // Ambiguous (an n:m transition) or not Morse-simple (several critical
+    // points, or a tube that closes over a slot): either asks for a level.
+    const auto asks = std::find_if(slab->warnings.begin(), slab->warnings.end(), [](const reconstruct::Warning& w) {
+      return w.action == reconstruct::SuggestedAction::kInsertLevel;
+    });
+    if (!slab->ambiguous && asks == slab->warnings.end()) return true;
     const double mid = 0.5 * (lower_z + upper_z);
-    const std::string reason = "slab " + std::to_string(lower_z) + ".." + std::to_string(upper_z) + " is ambiguous";
+    const std::string reason = slab->ambiguous ? "slab " + std::to_string(lower_z) + ".." + std::to_string(upper_z) +
+                                                     " is ambiguous"
+                                               : asks->message;
     Level level{static_cast<std::uint32_t>(run.planned.size()) + run.next_refined_id++, mid, depth + 1, true, {}};
     (void)run.journal->append(journal::Refinement{level.id, mid, 0, 0, static_cast<std::uint32_t>(depth + 1), reason});
     parts_.record->refine(lower_z, upper_z, mid, reason);

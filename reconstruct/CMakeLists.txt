@@ -16,6 +16,7 @@ lamina_add_library(lamina_reconstruct
     correspondence.cpp
     transition.cpp
     tile_tube.cpp
+    tube_fold.cpp
     cap.cpp
     branch.cpp
     skin.cpp

@@ -8,7 +8,9 @@
 #include <map>
 #include <numeric>
 #include <string>
+#include <tuple>
 #include <unordered_map>
+#include <unordered_set>
 #include <utility>
 
 #include <spdlog/spdlog.h>
@@ -17,6 +19,7 @@
 #include "reconstruct/cap.hpp"
 #include "reconstruct/correspondence.hpp"
 #include "reconstruct/tile_tube.hpp"
+#include "reconstruct/tube_fold.hpp"
 
 namespace lamina::reconstruct {
 namespace {
@@ -88,6 +91,52 @@ std::size_t non_manifold_own_edges(const SlabMesh& mesh, std::size_t first_trian
   return bad;
 }
 
+// Whether the triangles from `first` on form a surface whose boundary is
+// exactly the lower contour (vertices lower_base.. + count) and the upper
+// one: each of their edges on one triangle, every other edge on two.
+bool bounded_by(const SlabMesh& mesh, std::size_t first_triangle, std::uint32_t lower_base, std::size_t lower_count,
+                std::uint32_t upper_base, std::size_t upper_count) {
+  std::unordered_map<std::uint64_t, int> uses;
+  auto key = [](VertexRef a, VertexRef b) {
+    if (a > b) std::swap(a, b);
+    return (static_cast<std::uint64_t>(a) << 32) | b;
+  };
+  for (std::size_t t = first_triangle; t < mesh.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k)
+      ++uses[key(mesh.triangles[t][static_cast<std::size_t>(k)], mesh.triangles[t][static_cast<std::size_t>((k + 1) % 3)])];
+  std::size_t contour_edges = 0;
+  for (auto [tag, base, count] : {std::tuple{k_lower_vertex, lower_base, lower_count},
+                                  std::tuple{k_upper_vertex, upper_base, upper_count}})
+    for (std::size_t i = 0; i < count; ++i) {
+      const auto a = tag | (base + static_cast<std::uint32_t>(i));
+      const auto b = tag | (base + static_cast<std::uint32_t>((i + 1) % count));
+      const auto it = uses.find(key(a, b));
+      if (it == uses.end() || it->second != 1) return false;
+      ++contour_edges;
+    }
+  std::size_t once = 0;
+  for (const auto& [edge, count] : uses) {
+    if (count == 1) ++once;
+    else if (count != 2) return false;
+  }
+  return once == contour_edges;
+}
+
+// V - E + F of the triangles from `first` on (an annulus: 0).
+long euler_characteristic(const SlabMesh& mesh, std::size_t first_triangle) {
+  std::unordered_set<VertexRef> vertices;
+  std::unordered_set<std::uint64_t> edges;
+  for (std::size_t t = first_triangle; t < mesh.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      VertexRef a = mesh.triangles[t][static_cast<std::size_t>(k)], b = mesh.triangles[t][static_cast<std::size_t>((k + 1) % 3)];
+      vertices.insert(a);
+      if (a > b) std::swap(a, b);
+      edges.insert((static_cast<std::uint64_t>(a) << 32) | b);
+    }
+  return static_cast<long>(vertices.size()) - static_cast<long>(edges.size()) +
+         static_cast<long>(mesh.triangles.size() - first_triangle);
+}
+
 double signed_material(const Level& level, const std::vector<std::size_t>& contours) {
   double area = 0;
   for (std::size_t c : contours) {
@@ -100,6 +149,45 @@ double signed_material(const Level& level, const std::vector<std::size_t>& conto
 // A shelf much wider than the spacing: the surface is nearly flat there (a
 // plateau); a level on or next to a flat face is not Morse, and shifting it
 // by a fraction of the spacing makes the section well defined.
+// A rung that runs this many level spacings the wrong way folds the tube;
+// a smooth part's tubes stay well under it (the standing torus: 1.75).
+constexpr double k_fold_spacings = 3;
+
+// Replaces the folded tiling of tube l -> u (triangles from `first` on) by
+// the step of build_branch (walls up to mid-slab, the shelves there), which
+// never cuts through the part. Kept only when the step is an annulus like
+// the tube it replaces, with every mid-slab edge on two triangles: where the
+// two contours overlap in several pieces the step would add handles, and the
+// folded tiling, whose topology is right, stays.
+bool step_instead(const Level& lower, std::size_t l, const std::vector<std::uint32_t>& lower_base, const Level& upper,
+                  std::size_t u, const std::vector<std::uint32_t>& upper_base, std::size_t first, SlabMesh& mesh) {
+  const std::vector<std::array<VertexRef, 3>> tiling(mesh.triangles.begin() + static_cast<std::ptrdiff_t>(first),
+                                                     mesh.triangles.end());
+  const std::size_t own_vertices = mesh.vertices.size();
+  mesh.triangles.resize(first);
+  const BranchResult step = build_branch(lower, {l}, lower_base, upper, {u}, upper_base, mesh);
+  if (step.added_vertices == 0 && euler_characteristic(mesh, first) == 0 &&
+      bounded_by(mesh, first, lower_base[l], lower.contours[l].points.size(), upper_base[u],
+                 upper.contours[u].points.size()))
+    return true;
+  mesh.triangles.resize(first);
+  mesh.vertices.resize(own_vertices);
+  mesh.triangles.insert(mesh.triangles.end(), tiling.begin(), tiling.end());
+  return false;
+}
+
+// A tube whose tiling folds through material: one level has a slot or
+// an overhang that the other does not (it closes between them).
+Warning fold_warning(double lower_z, double upper_z, const TubeFold& fold, bool stepped) {
+  const double z_mid = 0.5 * (lower_z + upper_z);
+  return {WarningKind::kNonSimpleSlab, lower_z, SuggestedAction::kInsertLevel, z_mid,
+          "slab " + number(lower_z) + ".." + number(upper_z) + ": the tube cannot be tiled without cutting through " +
+              "the part (" + std::to_string(fold.rungs) + " folded rungs, the worst " + number(fold.worst_mm) +
+              " mm near (" + number(fold.where.x) + ", " + number(fold.where.y) + ")): a slot or overhang closes " +
+              "between the levels; " + (stepped ? "built as a step at mid-slab" : "left folded (a step would change the topology)") +
+              "; insert a level at z=" + number(z_mid)};
+}
+
 Warning plateau_warning(double lower_z, double upper_z, double shelf) {
   const double spacing = upper_z - lower_z;
   return {WarningKind::kPlateau, lower_z, SuggestedAction::kShiftLevel, lower_z + 0.25 * spacing,
@@ -126,9 +214,19 @@ StoredSlab build_slab(const StoredLevel& lower, const StoredLevel& upper, const 
     t.ambiguous = group.kind == TransitionKind::kComplex;
     t.iou = group.iou;
     if (group.kind == TransitionKind::kTube) {
-      for (const auto& [l, u] : group.tubes)
+      for (const auto& [l, u] : group.tubes) {
+        const std::size_t first = slab.mesh.triangles.size();
         tile_tube(lower.level.contours[l].points, lower.level.z, lower.base[l], upper.level.contours[u].points,
                   upper.level.z, upper.base[u], slab.mesh, tube);
+        const TubeFold fold = find_tube_folds(lower.level.contours[l].points, lower.base[l],
+                                              upper.level.contours[u].points, upper.base[u], slab.mesh, first,
+                                              k_fold_spacings * spacing);
+        if (fold.rungs == 0) continue;
+        // A tube of a wall with holes is stepped only with them: not here.
+        const bool stepped = group.tubes.size() == 1 &&
+                             step_instead(lower.level, l, lower.base, upper.level, u, upper.base, first, slab.mesh);
+        report.warnings.push_back(fold_warning(lower.level.z, upper.level.z, fold, stepped));
+      }
       // The shelf of a tube is at least the change of its area.
       const double lower_area = signed_material(lower.level, group.lower_contours);
       const double upper_area = signed_material(upper.level, group.upper_contours);

@@ -13,6 +13,7 @@ lamina_add_test_binary(reconstruct
     correspondence_test.cpp
     transition_test.cpp
     tile_tube_test.cpp
+    tube_fold_test.cpp
     cap_test.cpp
     branch_test.cpp
     skin_test.cpp

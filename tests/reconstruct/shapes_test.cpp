@@ -44,6 +44,9 @@ TEST_P(ShapeTest, SkinIsAClosedManifoldWithTheRightTopology) {
   EXPECT_EQ(check.genus, shape.genus);
   EXPECT_EQ(check.components, shape.components);
   const SkinReport& report = result.value().report;
+  // Smooth solids: no tube tiling folds through them (reconstruct/tube_fold.hpp).
+  for (const SlabReport& slab : report.slabs)
+    for (const Warning& w : slab.warnings) EXPECT_EQ(w.message.find("cannot be tiled"), std::string::npos) << w.message;
   if (report.ambiguous_slabs == 0) {
     EXPECT_EQ(report.implied_euler_characteristic, check.euler_characteristic);
   }

@@ -32,15 +32,9 @@ time_scale=2000   # machine time runs this much faster than real time
 # Known limitations of the reconstruction met on these scans: "PATH PART
 # CHECK what was measured". CHECK is one of the names the checks print.
 known_gaps=(
-  # Measured under ASan, 2026-12-14. Every level of handle has its contour
-  # and the volume is within 1 %, but the skin between z = 43 and 45 near
-  # (107-116, 161) lies 6.4 mm from the part. A 5.4 mm channel runs into the
-  # part at y = 147-153 up to z = 45.6: followed at z = 35-43, but at z = 45
-  # its ceiling is 0.6 mm above the ball's centre, so the 1 mm ball cannot
-  # enter (our section 3,401 mm2, the part's 3,271). The slab 43-45 then
-  # joins the channel's walls to a contour without it; the tiling there is
-  # the likely cause (not yet confirmed).
-  "sim handle hausdorff H 6.8 mm (bound 2.0)"
+  # None today. handle's H was 6.8 mm until 2026-12-14: a slot that the
+  # upper level closes over was tiled through the part; such a tube is now
+  # built as a step and refined (reconstruct/tube_fold.hpp).
 )
 
 # part_spec PART: object (lamina-sim --object), size_mm (largest extent after
@@ -73,14 +67,20 @@ if [ "$size_mm" != 0 ]; then
 fi
 described=$("$meshcheck" --describe --object "$object" --scale "$scale" --place "$place") ||
   { echo "FAIL: cannot load the part $object at scale $scale"; exit 1; }
-# z range, clearance and search region from the placed part: levels 1 mm
-# above the bottom to 1 mm below the top, moves between contours 20 mm above
-# it, the search region 20 mm around its footprint.
+# z range, clearance and search region from the placed part: levels at the
+# spacing from 1 mm above the bottom to 1 mm below the top, the grid centred
+# in the part's height as a technician would set it (levels start at z_min,
+# so the first and the last are 1 mm plus half the remainder from the part's
+# ends, never more than 1 mm plus half a spacing: the flat end caps stay
+# within the bound), moves between contours 20 mm above it, the search
+# region 20 mm around its footprint.
 IFS='|' read -r z_min z_max clearance region_min region_max < <($PY -c '
-import json, sys
-d = json.loads(sys.argv[1]); lo, hi = d["bbox_min"], d["bbox_max"]
-print(lo[2] + 1, hi[2] - 1, round(hi[2] + 20, 3),
-      "[%g, %g]" % (lo[0] - 20, lo[1] - 20), "[%g, %g]" % (hi[0] + 20, hi[1] + 20), sep="|")' "$described")
+import json, math, sys
+d = json.loads(sys.argv[1]); lo, hi = d["bbox_min"], d["bbox_max"]; spacing = float(sys.argv[2])
+span = hi[2] - lo[2] - 2
+rest = span - math.floor(span / spacing + 1e-9) * spacing
+print(round(lo[2] + 1 + rest / 2, 4), round(hi[2] - 1 - rest / 2, 4), round(hi[2] + 20, 3),
+      "[%g, %g]" % (lo[0] - 20, lo[1] - 20), "[%g, %g]" % (hi[0] + 20, hi[1] + 20), sep="|")' "$described" "$spacing")
 
 e2e_path "$path" "$work/tty"
 # The arm streams 100 samples a second of machine time: at 5x that is about
