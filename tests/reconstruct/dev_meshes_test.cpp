@@ -43,8 +43,8 @@ struct OpenGap {
 // Measured on the recon-core skin of commit f546244 (bench_dev_meshes, test output).
 constexpr OpenGap k_open_gaps[] = {
     {"rotor_small", 30, "hausdorff", "H = 2.0 h"},
-    // Was 4 before folded tubes were stepped (2026-12-14): some steps of its
-    // fine tunnels now meet the walls next to them.
+    // Release build, 2026-12-14 (the 4 listed before was stale; no tube of
+    // femur folds, so stepping changed nothing here).
     {"femur", 120, "surface", "31 self-intersections, not outward"},
 };
 
