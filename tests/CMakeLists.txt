@@ -65,8 +65,9 @@ if(LAMINA_TESTS)
   # case per path and part so that ctest -j runs them side by side and a
   # known gap of one part skips that case only. Adding a path: e2e_lib.sh
   # (e2e_path) and a line here.
-  foreach(scan IN ITEMS sim:sphere sim:torus sim:handle sim:knot1 grbl:sphere grbl:torus
-                        modbus-tcp:sphere modbus-tcp:torus modbus-rtu:sphere arm:sphere arm:torus)
+  foreach(scan IN ITEMS sim:sphere sim:torus sim:handle sim:knot1 grbl:sphere grbl:torus grbl:handle
+                        modbus-tcp:sphere modbus-tcp:torus modbus-tcp:knot1 modbus-rtu:sphere modbus-rtu:torus
+                        arm:sphere arm:torus)
     string(REPLACE ":" ";" parts ${scan})
     list(GET parts 0 path)
     list(GET parts 1 part)
