@@ -55,7 +55,7 @@ if(LAMINA_TESTS)
   lamina_add_scenario(kill_resume scenarios/kill_resume.sh LABELS daemon)
   lamina_add_test_binary(view SOURCES protocol/view/assets_test.cpp DEPS lamina_view)
   lamina_add_scenario(live_view scenarios/live_view.sh LABELS view)
-  # The page's PLY reader under Node (three.js from protocol/view/node_modules).
+  # The page's PLY reader and mesh fetch under Node (no browser, no three.js).
   find_program(LAMINA_NODE node REQUIRED)
   add_test(NAME view.ply_reader COMMAND ${LAMINA_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/protocol/view/ply_test.mjs)
   set_tests_properties(view.ply_reader PROPERTIES LABELS view TIMEOUT 60)

@@ -4,7 +4,7 @@
 import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 import { PLYLoader } from 'three/addons/loaders/PLYLoader.js';
-import { parseSkinPly } from './ply.js';
+import { fetchSkin } from './ply.js';
 
 const $ = (id) => document.getElementById(id);
 const TOKEN_KEY = 'lamina.token';
@@ -15,12 +15,15 @@ const view = {
   triangles: 0,         // triangles of the mesh drawn
   lastSeq: 0,           // last event sequence number seen
   role: null,           // 'viewer' | 'operator' once known
-  lastUpdateMs: null,   // mesh event -> mesh drawn, ms
+  lastUpdateMs: null,   // mesh event -> the GPU finished the frame that draws the new mesh, ms
+  lastUpdatePhases: null,  // where lastUpdateMs went (see loadMesh)
   meshLoads: 0,
+  frames: 0,            // frames drawn
+  drawn: Promise.resolve(),  // settles when the last timed update is drawn
 };
 window.lamina = view;
 /// Fetch and draw the mesh now, timing it like a mesh event (used by the browser test).
-view.reload = () => { meshEventAt = performance.now(); return loadMesh(); };
+view.reload = async () => { meshEventAt = performance.now(); await loadMesh(); await view.drawn; };
 
 // ---- token: from the URL fragment (never sent to the server), kept for this tab only
 function takeToken() {
@@ -74,24 +77,48 @@ scene.background = new THREE.Color(0x16181d);
 const camera = new THREE.PerspectiveCamera(40, 1, 0.1, 10000);
 camera.up.set(0, 0, 1);
 camera.position.set(250, -250, 200);
-const renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+// No MSAA: on a software rasterizer (SwiftShader, llvmpipe) and on tablet GPUs
+// it multiplied the cost of a 200,000-triangle frame by 2-3 (README, live
+// view). High-DPI screens (pixel ratio up to 2) keep edges fine without it.
+// No preserveDrawingBuffer either: it costs a copy of every frame.
+const renderer = new THREE.WebGLRenderer({ antialias: false, powerPreference: 'high-performance' });
 renderer.setPixelRatio(Math.min(window.devicePixelRatio, 2));
 $('viewport').prepend(renderer.domElement);
 const controls = new OrbitControls(camera, renderer.domElement);
 controls.enableDamping = true;
 controls.screenSpacePanning = true;
 
-scene.add(new THREE.HemisphereLight(0xdde6ff, 0x30281e, 1.2));
-const keyLight = new THREE.DirectionalLight(0xffffff, 2.0);
-keyLight.position.set(1, -0.6, 1.4);
-camera.add(keyLight);          // the light follows the eye so the shape always reads
-scene.add(camera);
-
-const skinMaterial = new THREE.MeshStandardMaterial({ color: 0xb8c4d6, roughness: 0.55, metalness: 0.05,
-                                                      side: THREE.DoubleSide });
+// The skin's shading: one light at the eye, so the shape always reads, on
+// flat facets whose normal the fragment shader takes from the screen-space
+// derivatives of its position. No vertex normals to compute, upload or
+// fetch, and a fraction of MeshStandardMaterial's per-pixel cost (README,
+// live view). The facets are the mesh's real triangles. The inside of an
+// open skin (seen from above while the scan runs) is tinted darker.
+const skinMaterial = new THREE.ShaderMaterial({
+  side: THREE.DoubleSide,
+  uniforms: { colour: { value: new THREE.Color(0xb8c4d6) }, inside: { value: new THREE.Color(0x8a7560) } },
+  vertexShader: `
+    varying vec3 viewPosition;
+    void main() {
+      vec4 p = modelViewMatrix * vec4(position, 1.0);
+      viewPosition = p.xyz;
+      gl_Position = projectionMatrix * p;
+    }`,
+  fragmentShader: `
+    uniform vec3 colour;
+    uniform vec3 inside;
+    varying vec3 viewPosition;
+    void main() {
+      vec3 normal = normalize(cross(dFdx(viewPosition), dFdy(viewPosition)));
+      float light = 0.25 + 0.75 * abs(dot(normal, normalize(viewPosition)));
+      gl_FragColor = vec4((gl_FrontFacing ? colour : inside) * light, 1.0);
+      #include <colorspace_fragment>
+    }`,
+});
 const skin = new THREE.Mesh(new THREE.BufferGeometry(), skinMaterial);
 scene.add(skin);
-const contours = new THREE.Group();
+// Every contour of every level in one LineSegments (one draw call), coloured per vertex.
+const contours = new THREE.LineSegments(new THREE.BufferGeometry(), new THREE.LineBasicMaterial({ vertexColors: true }));
 scene.add(contours);
 const stylus = new THREE.Mesh(new THREE.SphereGeometry(1.5, 16, 12),
                               new THREE.MeshBasicMaterial({ color: 0xff4081 }));
@@ -117,7 +144,7 @@ resize();
 function fit() {
   const box = new THREE.Box3();
   if (skin.geometry.getAttribute('position')) box.expandByObject(skin);
-  box.expandByObject(contours);
+  if (contours.geometry.getAttribute('position')) box.expandByObject(contours);
   if (box.isEmpty()) return false;
   const sphere = box.getBoundingSphere(new THREE.Sphere());
   const distance = sphere.radius / Math.sin(THREE.MathUtils.degToRad(camera.fov / 2));
@@ -132,11 +159,38 @@ function fit() {
 }
 $('fit').addEventListener('click', fit);
 
+// Compile the programs now, not in the frame that first draws a skin.
+renderer.compile(scene, camera);
+
+// whenDrawn(): a promise of the moment (performance.now()) the GPU has
+// finished the next frame, told by a WebGL2 fence polled from timers, so
+// the main thread never waits on the GPU.
+let drawnWaiters = [];
+function whenDrawn() {
+  invalidate();
+  return new Promise((resolve) => drawnWaiters.push(resolve));
+}
+function signalWhenFinished(waiters) {
+  const gl = renderer.getContext();
+  const fence = gl.fenceSync(gl.SYNC_GPU_COMMANDS_COMPLETE, 0);
+  const done = () => { const at = performance.now(); for (const resolve of waiters) resolve(at); };
+  if (!fence) { done(); return; }   // context lost: nothing will be drawn
+  gl.flush();
+  const poll = () => {
+    if (gl.getSyncParameter(fence, gl.SYNC_STATUS) !== gl.SIGNALED) { setTimeout(poll, 1); return; }
+    gl.deleteSync(fence);
+    done();
+  };
+  poll();
+}
+
 renderer.setAnimationLoop(() => {
   const moved = controls.update();  // true while the camera moves (damping included)
   if (!moved && !dirty) return;
   dirty = false;
   renderer.render(scene, camera);
+  view.frames += 1;
+  if (drawnWaiters.length > 0) signalWhenFinished(drawnWaiters.splice(0));
 });
 
 // ---- status
@@ -168,7 +222,41 @@ async function refreshStatus() {
   renderStatus(await apiJson('/api/v1/status'));
 }
 
-// ---- mesh: fetched again only when its revision changes
+// ---- mesh: fetched again only when its revision changes, fetched and read
+// in a worker (mesh_worker.js); on the page itself only if the worker fails.
+const MESH_URL = new URL('/api/v1/mesh?format=ply', location.href).href;
+let meshWorker = null;
+const workerRequests = new Map();
+let nextRequest = 1;
+try {
+  meshWorker = new Worker(new URL('./mesh_worker.js', import.meta.url), { type: 'module' });
+  meshWorker.onmessage = ({ data }) => {
+    const request = workerRequests.get(data.id);
+    if (!request) return;
+    workerRequests.delete(data.id);
+    if (data.error) request.reject(new Error(data.error));
+    else request.resolve(data.result);
+  };
+  meshWorker.onerror = (event) => {
+    event.preventDefault();
+    message('the mesh worker failed; meshes are read on the page', 'warning');
+    meshWorker.terminate();
+    meshWorker = null;
+    for (const request of workerRequests.values()) fetchSkin(MESH_URL, token).then(request.resolve, request.reject);
+    workerRequests.clear();
+  };
+} catch (error) {
+  meshWorker = null;
+}
+function fetchSkinOffThePage() {
+  if (!meshWorker) return fetchSkin(MESH_URL, token);
+  return new Promise((resolve, reject) => {
+    const id = nextRequest++;
+    workerRequests.set(id, { resolve, reject });
+    meshWorker.postMessage({ id, url: MESH_URL, token });
+  });
+}
+
 let meshLoading = null;
 let meshAgain = false;
 let meshEventAt = null;
@@ -177,33 +265,42 @@ function loadMesh() {
   if (meshLoading) { meshAgain = true; return meshLoading; }
   meshLoading = (async () => {
     try {
-      const response = await api('/api/v1/mesh?format=ply');
-      if (response.status === 401 || response.status === 403) throw new Refused(response.status);
-      if (response.status === 404) return;   // no mesh yet
-      if (!response.ok) throw new Error(`mesh: HTTP ${response.status}`);
-      const revision = Number(response.headers.get('X-Lamina-Revision'));
-      const body = await response.arrayBuffer();
-      const fetched = performance.now();
-      const geometry = parseSkinPly(body) || loader.parse(body);
-      const parsed = performance.now();
-      geometry.computeVertexNormals();
-      const shaded = performance.now();
+      const result = await fetchSkinOffThePage();
+      if (result.status === 401 || result.status === 403) throw new Refused(result.status);
+      if (result.status === 404) return;   // no mesh yet
+      const received = performance.now();
+      let geometry;
+      if (result.position) {
+        geometry = new THREE.BufferGeometry();
+        geometry.setAttribute('position', new THREE.BufferAttribute(result.position, 3));
+        geometry.setIndex(new THREE.BufferAttribute(result.index, 1));
+      } else {
+        geometry = loader.parse(result.body);   // not laminad's layout: three's reader, on the page
+      }
       skin.geometry.dispose();
       skin.geometry = geometry;
-      invalidate();
       view.triangles = geometry.index ? geometry.index.count / 3 : geometry.getAttribute('position').count / 3;
-      view.revision = revision;
+      view.revision = result.revision;
       view.meshLoads += 1;
       $('triangles').textContent = String(view.triangles);
-      $('revision').textContent = String(revision);
+      $('revision').textContent = String(result.revision);
+      const shown = performance.now();
+      const drawn = whenDrawn();
       if (meshEventAt !== null) {
-        // Count the frame that draws it (the GPU upload happens there).
-        await new Promise((resolve) => requestAnimationFrame(() => requestAnimationFrame(resolve)));
-        const drawn = performance.now();
-        view.lastUpdateMs = drawn - meshEventAt;
-        view.lastUpdatePhases = { fetch: fetched - meshEventAt, parse: parsed - fetched, normals: shaded - parsed,
-          draw: drawn - shaded };
+        // Phases, ms: fetch = event to body received (in the worker), parse =
+        // body read into typed arrays, handover = worker to page, page =
+        // geometry swapped and the numbers set, draw = until the GPU finished
+        // the frame that draws the new mesh (upload included).
+        const eventAt = meshEventAt;
+        const eventEpoch = performance.timeOrigin + eventAt;
         meshEventAt = null;
+        const phases = { fetch: result.fetchedAt - eventEpoch, parse: result.parsedAt - result.fetchedAt,
+          handover: received - (result.parsedAt - performance.timeOrigin), page: shown - received };
+        view.lastNumbersMs = shown - eventAt;
+        view.drawn = drawn.then((at) => {
+          view.lastUpdateMs = at - eventAt;
+          view.lastUpdatePhases = { ...phases, draw: at - shown };
+        });
       }
       if (!fitted) fitted = fit();
     } finally {
@@ -236,17 +333,29 @@ function refreshLevelsSoon() {
 }
 async function refreshLevels() {
   const levels = await apiJson('/api/v1/levels');
-  for (const child of [...contours.children]) { child.geometry.dispose(); child.material.dispose(); }
-  contours.clear();
-  invalidate();
+  // Each closed contour as its segments, all levels in one geometry.
+  const positions = [];
+  const colours = [];
+  const colour = new THREE.Color();
   for (const level of levels) {
-    const material = new THREE.LineBasicMaterial({ color: levelColour(level) });
+    colour.setHex(levelColour(level));
     for (const contour of level.contours || []) {
-      const points = (contour.points || contour).map(([x, y]) => new THREE.Vector3(x, y, level.z));
-      if (points.length < 2) continue;
-      contours.add(new THREE.LineLoop(new THREE.BufferGeometry().setFromPoints(points), material));
+      const points = contour.points || contour;
+      if (!Array.isArray(points) || points.length < 2) continue;
+      for (let i = 0; i < points.length; i++) {
+        const a = points[i];
+        const b = points[(i + 1) % points.length];
+        positions.push(a[0], a[1], level.z, b[0], b[1], level.z);
+        colours.push(colour.r, colour.g, colour.b, colour.r, colour.g, colour.b);
+      }
     }
   }
+  const geometry = new THREE.BufferGeometry();
+  geometry.setAttribute('position', new THREE.Float32BufferAttribute(positions, 3));
+  geometry.setAttribute('color', new THREE.Float32BufferAttribute(colours, 3));
+  contours.geometry.dispose();
+  contours.geometry = geometry;
+  invalidate();
   if (!fitted) fitted = fit();
 }
 

@@ -4,12 +4,16 @@
 // 200,000-triangle skin costs most of the update budget. Anything else (ASCII,
 // big-endian, other properties) returns null and the caller falls back to
 // PLYLoader.
-import * as THREE from 'three';
+//
+// No three.js here: this module also runs in the mesh worker
+// (mesh_worker.js), where the page's import map does not apply.
 
 const SIZES = { char: 1, uchar: 1, int8: 1, uint8: 1, short: 2, ushort: 2, int16: 2, uint16: 2,
   int: 4, uint: 4, int32: 4, uint32: 4, float: 4, float32: 4, double: 8, float64: 8 };
 
-export function parseSkinPly(buffer) {
+/// { position: Float32Array (x y z per vertex), index: Uint32Array (3 per
+/// triangle) }, or null when the file is not in laminad's layout.
+export function readSkinPly(buffer) {
   const bytes = new Uint8Array(buffer);
   const limit = Math.min(bytes.length, 4096);
   let end = -1;
@@ -65,8 +69,26 @@ export function parseSkinPly(buffer) {
     }
     at += 13;
   }
-  const geometry = new THREE.BufferGeometry();
-  geometry.setAttribute('position', new THREE.BufferAttribute(position, 3));
-  geometry.setIndex(new THREE.BufferAttribute(index, 1));
-  return geometry;
+  return { position, index };
+}
+
+/// GET the skin and read it: what the page needs to draw it, with the
+/// moments (ms since the epoch, comparable across the page and a worker)
+/// the body arrived and was read.
+///   { status: 404 }                       no mesh yet
+///   { status, revision, position, index } laminad's layout
+///   { status, revision, body }            another layout: the page parses `body` with PLYLoader
+/// A refusal (401/403) comes back as { status } too; other HTTP errors and
+/// unreadable files throw with what went wrong.
+export async function fetchSkin(url, token) {
+  const response = await fetch(url, { headers: { Authorization: `Bearer ${token}` }, cache: 'no-store' });
+  if (response.status === 401 || response.status === 403 || response.status === 404) return { status: response.status };
+  if (!response.ok) throw new Error(`mesh: HTTP ${response.status}`);
+  const revision = Number(response.headers.get('X-Lamina-Revision'));
+  const body = await response.arrayBuffer();
+  const fetchedAt = performance.timeOrigin + performance.now();
+  const skin = readSkinPly(body);
+  const parsedAt = performance.timeOrigin + performance.now();
+  if (!skin) return { status: response.status, revision, body, fetchedAt, parsedAt };
+  return { status: response.status, revision, position: skin.position, index: skin.index, fetchedAt, parsedAt };
 }

@@ -2,9 +2,17 @@
 // simulated sphere, in Debian's chromium driven by playwright-core.
 //   node live_view_test.mjs LAMINAD OUT_DIR
 // Screenshots and the measured figures land in OUT_DIR.
+//
+// The page is loaded through a small HTTP proxy in front of laminad (every
+// request and the WebSocket pass through unchanged), so that for the
+// 200,000-triangle budget run the big mesh comes over real loopback HTTP
+// like laminad's own, not through Playwright's request interception (which
+// alone took 0.3-1.4 s to hand over 3.4 MB).
 import { spawn } from 'node:child_process';
 import { createHash } from 'node:crypto';
 import { mkdirSync, mkdtempSync, rmSync, writeFileSync } from 'node:fs';
+import http from 'node:http';
+import net from 'node:net';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { chromium } from 'playwright-core';
@@ -78,6 +86,90 @@ const base = await new Promise((resolve, reject) => {
 const api = (path, token, options = {}) =>
   fetch(new URL(path, base), { ...options, headers: { Authorization: `Bearer ${token}`, ...(options.headers || {}) } });
 
+// ---- the proxy the browser talks to. While `bigMesh` is set it answers
+// GET /api/v1/mesh with it (revision BIG_REVISION) and reports that
+// revision in /api/v1/status, so the page's status poll does not fetch the
+// mesh again between the timed runs.
+const BIG_REVISION = 999999;
+let bigMesh = null;
+const upstream = new URL(base);
+const proxy = http.createServer((request, response) => {
+  if (bigMesh && request.url.startsWith('/api/v1/mesh')) {
+    response.writeHead(200, { 'Content-Type': 'application/octet-stream', 'Content-Length': bigMesh.length,
+                              'X-Lamina-Revision': String(BIG_REVISION), 'Cache-Control': 'no-store' });
+    response.end(bigMesh);
+    return;
+  }
+  const patchStatus = bigMesh && request.url.startsWith('/api/v1/status');
+  const forward = http.request({ host: upstream.hostname, port: upstream.port, method: request.method, path: request.url,
+                                 headers: request.headers }, (answer) => {
+    if (!patchStatus || answer.statusCode !== 200) { response.writeHead(answer.statusCode, answer.headers); answer.pipe(response); return; }
+    const chunks = [];
+    answer.on('data', (c) => chunks.push(c));
+    answer.on('end', () => {
+      const status = JSON.parse(Buffer.concat(chunks).toString());
+      status.mesh_revision = BIG_REVISION;
+      const body = JSON.stringify(status);
+      response.writeHead(200, { ...answer.headers, 'content-length': Buffer.byteLength(body) });
+      response.end(body);
+    });
+  });
+  forward.on('error', () => response.destroy());
+  request.pipe(forward);
+});
+proxy.on('upgrade', (request, socket, head) => {
+  const peer = net.connect(Number(upstream.port), upstream.hostname, () => {
+    let lines = `${request.method} ${request.url} HTTP/1.1\r\n`;
+    for (let i = 0; i < request.rawHeaders.length; i += 2) lines += `${request.rawHeaders[i]}: ${request.rawHeaders[i + 1]}\r\n`;
+    peer.write(lines + '\r\n');
+    peer.write(head);
+    socket.pipe(peer).pipe(socket);
+  });
+  peer.on('error', () => socket.destroy());
+  socket.on('error', () => peer.destroy());
+});
+await new Promise((resolve) => proxy.listen(0, '127.0.0.1', resolve));
+const pageBase = `http://127.0.0.1:${proxy.address().port}/`;
+
+// Share of a screenshot's pixels that differ from the page background (#16181d),
+// and share of pixels that differ between two screenshots; decoded by the page.
+async function litShare(page, png) {
+  return page.evaluate(async (b64) => {
+    const image = new Image();
+    image.src = `data:image/png;base64,${b64}`;
+    await image.decode();
+    const canvas = document.createElement('canvas');
+    canvas.width = image.width; canvas.height = image.height;
+    const g = canvas.getContext('2d');
+    g.drawImage(image, 0, 0);
+    const data = g.getImageData(0, 0, canvas.width, canvas.height).data;
+    let lit = 0;
+    for (let i = 0; i < data.length; i += 4)
+      if (Math.abs(data[i] - 0x16) + Math.abs(data[i + 1] - 0x18) + Math.abs(data[i + 2] - 0x1d) > 24) lit++;
+    return lit / (data.length / 4);
+  }, png.toString('base64'));
+}
+async function changedShare(page, before, after) {
+  return page.evaluate(async ([a, b]) => {
+    const pixels = async (b64) => {
+      const image = new Image();
+      image.src = `data:image/png;base64,${b64}`;
+      await image.decode();
+      const canvas = document.createElement('canvas');
+      canvas.width = image.width; canvas.height = image.height;
+      const g = canvas.getContext('2d');
+      g.drawImage(image, 0, 0);
+      return g.getImageData(0, 0, canvas.width, canvas.height).data;
+    };
+    const [p, q] = [await pixels(a), await pixels(b)];
+    if (p.length !== q.length) return 1;
+    let changed = 0;
+    for (let i = 0; i < p.length; i += 4)
+      if (Math.abs(p[i] - q[i]) + Math.abs(p[i + 1] - q[i + 1]) + Math.abs(p[i + 2] - q[i + 2]) > 24) changed++;
+    return changed / (p.length / 4);
+  }, [before.toString('base64'), after.toString('base64')]);
+}
+
 let browser;
 let failed = false;
 try {
@@ -103,9 +195,9 @@ try {
     else if (r.status() >= 400) consoleErrors.push(`HTTP ${r.status()} ${r.url()}`);
   });
   const external = [];
-  page.on('request', (r) => { if (!r.url().startsWith(base.replace(/\/$/, '')) && !r.url().startsWith('data:')) external.push(r.url()); });
+  page.on('request', (r) => { if (!r.url().startsWith(pageBase.replace(/\/$/, '')) && !r.url().startsWith('data:')) external.push(r.url()); });
 
-  await page.goto(`${base}#token=${viewerToken}`);
+  await page.goto(`${pageBase}#token=${viewerToken}`);
   check('the token leaves the address bar', !page.url().includes('token='), page.url());
 
   const started = await api('/api/v1/scan', operatorToken, { method: 'POST' });
@@ -134,56 +226,163 @@ try {
 
   await page.evaluate(() => document.getElementById('fit').click());
   await sleep(500);
-  await page.locator('#viewport canvas').screenshot({ path: join(outDir, 'live-view-done.png') });
+  const doneShot = await page.locator('#viewport canvas').screenshot({ path: join(outDir, 'live-view-done.png') });
   await page.screenshot({ path: join(outDir, 'live-view-page.png') });
-  const painted = await page.evaluate(() => {
-    const source = document.querySelector('#viewport canvas');
-    const copy = document.createElement('canvas');
-    copy.width = source.width; copy.height = source.height;
-    const g = copy.getContext('2d');
-    g.drawImage(source, 0, 0);
-    const data = g.getImageData(0, 0, copy.width, copy.height).data;
-    let lit = 0;
-    for (let i = 0; i < data.length; i += 4)
-      if (Math.abs(data[i] - 0x16) + Math.abs(data[i + 1] - 0x18) + Math.abs(data[i + 2] - 0x1d) > 24) lit++;
-    return lit / (data.length / 4);
-  });
+  // What the screen shows (the screenshot), not a read-back of the WebGL buffer.
+  const painted = await litShare(page, doneShot);
   check('the canvas is not blank', painted > 0.01, `${(100 * painted).toFixed(1)}% of pixels show the part`);
   check('viewer sees no operator actions', await page.locator('#operator').isHidden());
 
   const operatorPage = await context.newPage();
-  await operatorPage.goto(`${base}#token=${operatorToken}`);
+  await operatorPage.goto(`${pageBase}#token=${operatorToken}`);
   await until('operator actions', () => operatorPage.locator('#operator').isVisible(), 10000).catch(() => false);
   check('operator sees pause, resume and abort', await operatorPage.locator('#operator').isVisible());
 
   const refused = await context.newPage();
-  await refused.goto(`${base}#token=not-a-token`);
+  await refused.goto(`${pageBase}#token=not-a-token`);
   await until('the refusal', () => refused.locator('#auth').isVisible(), 10000).catch(() => false);
   const refusal = await refused.locator('#auth-message').innerText();
   check('a wrong token shows the refusal', refusal.includes('401'), refusal);
   await refused.screenshot({ path: join(outDir, 'live-view-refused.png') });
+  // Only the page under test draws during the budget runs (they share the GPU process).
+  await operatorPage.close();
+  await refused.close();
 
-  // Budget: a 200,000-triangle mesh drawn within 100 ms of its mesh event.
-  const big = syntheticPly(200000);
-  await page.route('**/api/v1/mesh?*', (route) =>
-    route.fulfill({ status: 200, body: big, headers: { 'Content-Type': 'application/octet-stream', 'X-Lamina-Revision': '999999' } }));
+  // ---- tablet: portrait and landscape, touch only (hasTouch, isMobile, 2x pixels)
+  for (const [name, width, height] of [['portrait', 768, 1024], ['landscape', 1024, 768]]) {
+    const tablet = await browser.newContext({ viewport: { width, height }, hasTouch: true, isMobile: true, deviceScaleFactor: 2 });
+    const tab = await tablet.newPage();
+    const tabErrors = [];
+    tab.on('pageerror', (e) => tabErrors.push(String(e)));
+    tab.on('console', (m) => { if (m.type() === 'error' && !/status of 404/.test(m.text())) tabErrors.push(m.text()); });
+    await tab.goto(`${pageBase}#token=${viewerToken}`);
+    await until(`the ${name} tablet to draw the mesh`, async () => Number(await tab.locator('#triangles').innerText()) === faces, 30000);
+    // Usable: the numbers and the Fit button on screen, the canvas large.
+    const inView = async (selector) => {
+      const box = await tab.locator(selector).boundingBox();
+      return box !== null && box.width > 0 && box.x >= 0 && box.y >= 0 && box.x + box.width <= width && box.y + box.height <= height;
+    };
+    const visible = [];
+    for (const selector of ['#fit', '#triangles', '#levels-done', '#state', '#revision']) if (!(await inView(selector))) visible.push(selector);
+    check(`tablet ${name}: the numbers and Fit are on screen`, visible.length === 0, visible.length ? `off screen: ${visible.join(' ')}` : '');
+    const canvasBox = await tab.locator('#viewport canvas').boundingBox();
+    const canvasShare = canvasBox ? (canvasBox.width * canvasBox.height) / (width * height) : 0;
+    check(`tablet ${name}: the canvas takes a good part of the screen`, canvasShare >= 0.4,
+          `${Math.round(canvasBox?.width)}x${Math.round(canvasBox?.height)} CSS px, ${(100 * canvasShare).toFixed(0)}% of the screen`);
+    await tab.tap('#fit');
+    await sleep(500);
+    const before = await tab.locator('#viewport canvas').screenshot();
+    const lit = await litShare(tab, before);
+    check(`tablet ${name}: the canvas is not blank`, lit > 0.01, `${(100 * lit).toFixed(1)}% of pixels show the part`);
+    // Orbit with one finger: a drag across the canvas through CDP touch events.
+    const cdp = await tablet.newCDPSession(tab);
+    const cx = canvasBox.x + canvasBox.width / 2, cy = canvasBox.y + canvasBox.height / 2;
+    await cdp.send('Input.dispatchTouchEvent', { type: 'touchStart', touchPoints: [{ x: cx, y: cy }] });
+    for (let k = 1; k <= 10; k++) {
+      await cdp.send('Input.dispatchTouchEvent', { type: 'touchMove', touchPoints: [{ x: cx + 15 * k, y: cy + 4 * k }] });
+      await sleep(16);
+    }
+    await cdp.send('Input.dispatchTouchEvent', { type: 'touchEnd', touchPoints: [] });
+    await sleep(800);   // damping settles
+    const after = await tab.locator('#viewport canvas').screenshot();
+    const moved = await changedShare(tab, before, after);
+    check(`tablet ${name}: a one-finger drag orbits the view`, moved > 0.01, `${(100 * moved).toFixed(1)}% of pixels changed`);
+    await tab.screenshot({ path: join(outDir, `live-view-tablet-${name}.png`) });
+    check(`tablet ${name}: no console error`, tabErrors.length === 0, tabErrors.join(' | '));
+    await tablet.close();
+  }
+
+  // ---- budget: a 200,000-triangle mesh drawn within 100 ms of its mesh
+  // event, the page responsive meanwhile. The page times each update from
+  // the moment it handles the event (here window.lamina.reload(), which
+  // stands for the WebSocket message) to the moment a WebGL fence after the
+  // frame drawing the new mesh is signalled (the GPU finished it). Meanwhile
+  // the test clicks the side panel every 40 ms (discrete input, dispatched at once, not
+  // held for the next frame as a pointermove is) and the page records how
+  // long each pointerdown waited, the longest gap of a 5 ms timer and the
+  // longest main-thread task. An orbit is measured after, as frames/s.
+  bigMesh = syntheticPly(200000);
+  await sleep(2500);   // a status poll sees BIG_REVISION before the timed runs
   const runs = [];
-  for (let i = 0; i < 5; i++) {
-    runs.push(await page.evaluate(async () => {
+  const box = await page.locator('#viewport canvas').boundingBox();
+  const aside = await page.locator('aside').boundingBox();
+  for (let i = 0; i < 7; i++) {
+    await page.evaluate(() => {
+      const probe = { inputWaits: [], timerGap: 0, longTasks: [] };
+      window.__probe = probe;
+      let last = performance.now();
+      probe.timer = setInterval(() => { const now = performance.now(); probe.timerGap = Math.max(probe.timerGap, now - last); last = now; }, 5);
+      probe.onDown = (e) => probe.inputWaits.push(performance.now() - e.timeStamp);
+      document.addEventListener('pointerdown', probe.onDown);
+      if (typeof PerformanceObserver !== 'undefined' && PerformanceObserver.supportedEntryTypes?.includes('longtask')) {
+        probe.observer = new PerformanceObserver((list) => { for (const e of list.getEntries()) probe.longTasks.push(e.duration); });
+        probe.observer.observe({ type: 'longtask' });
+      }
+    });
+    let updating = true;
+    const update = page.evaluate(async () => {
       await window.lamina.reload();
-      return { ms: window.lamina.lastUpdateMs, phases: window.lamina.lastUpdatePhases };
-    }));
+      return { ms: window.lamina.lastUpdateMs, numbersMs: window.lamina.lastNumbersMs, phases: window.lamina.lastUpdatePhases };
+    }).finally(() => { updating = false; });
+    for (let k = 0; updating && k < 100; k++) { await page.mouse.click(aside.x + 20, aside.y + aside.height - 20); await sleep(40); }
+    const run = await update;
+    run.responsiveness = await page.evaluate(async () => {
+      const probe = window.__probe;
+      await new Promise((r) => setTimeout(r, 50));
+      clearInterval(probe.timer);
+      probe.observer?.disconnect();
+      document.removeEventListener('pointerdown', probe.onDown);
+      return { inputs: probe.inputWaits.length, inputWait: Math.max(0, ...probe.inputWaits), timerGap: probe.timerGap,
+               longTask: Math.max(0, ...probe.longTasks) };
+    });
+    runs.push(run);
   }
   runs.sort((a, b) => a.ms - b.ms);
   const samples = runs.map((r) => r.ms);
-  const median = samples[2];
-  // Where the median run's time went: fetch (event to body), parse, normals, draw (two frames).
-  const phases = Object.entries(runs[2].phases || {}).map(([k, v]) => `${k} ${v.toFixed(1)}`).join(', ');
-  writeFileSync(join(outDir, 'budget.txt'), `mesh event -> 200000 triangles drawn: median ${median.toFixed(1)} ms of ${samples.map((s) => s.toFixed(1)).join(', ')}; median run: ${phases} ms\n`);
-  console.log(`figure: mesh event -> 200000-triangle mesh drawn, median ${median.toFixed(1)} ms (${samples.map((s) => s.toFixed(1)).join(', ')}); median run: ${phases} ms`);
-  // The 100 ms budget is a figure, reported, not yet met (see budget.txt);
-  // it is not counted as a pass.
-  console.log(`${median <= 100 ? 'MET' : 'NOT MET'}: 100 ms budget for a 200,000-triangle mesh (${median.toFixed(1)} ms)`);
+  const middle = runs[Math.floor(runs.length / 2)];
+  const median = middle.ms;
+  const fmt = (v) => v.toFixed(1);
+  const phases = Object.entries(middle.phases || {}).map(([k, v]) => `${k} ${fmt(v)}`).join(', ');
+  const numbers = runs.map((r) => r.numbersMs).sort((a, b) => a - b);
+  const worst = (key) => Math.max(...runs.map((r) => r.responsiveness[key]));
+  const inputs = runs.reduce((n, r) => n + r.responsiveness.inputs, 0);
+  const gl = await page.evaluate(() => {
+    const c = document.createElement('canvas').getContext('webgl2');
+    const info = c && c.getExtension('WEBGL_debug_renderer_info');
+    return info ? c.getParameter(info.UNMASKED_RENDERER_WEBGL) : 'unknown';
+  });
+  // An orbit of the 200,000-triangle mesh: frames drawn during a 2 s mouse drag.
+  const framesBefore = await page.evaluate(() => window.lamina.frames);
+  const dragStart = Date.now();
+  await page.mouse.move(box.x + box.width / 2, box.y + box.height / 2);
+  await page.mouse.down();
+  for (let k = 0; Date.now() - dragStart < 2000; k++) {
+    await page.mouse.move(box.x + box.width / 2 + 3 * (k % 60), box.y + box.height / 2 + (k % 20));
+    await sleep(10);
+  }
+  await page.mouse.up();
+  const dragSeconds = (Date.now() - dragStart) / 1000;
+  const orbitFps = ((await page.evaluate(() => window.lamina.frames)) - framesBefore) / dragSeconds;
+  const canvasSize = await page.evaluate(() => { const c = document.querySelector('#viewport canvas'); return `${c.width}x${c.height}`; });
+  const lines = [
+    `mesh event -> 200000 triangles drawn (GPU fence signalled): median ${fmt(median)} ms of ${samples.map(fmt).join(', ')}`,
+    `median run: ${phases} ms`,
+    `mesh event -> triangles/revision numbers set: median ${fmt(numbers[Math.floor(numbers.length / 2)])} ms of ${numbers.map(fmt).join(', ')}`,
+    `while updating (all ${runs.length} runs, ${inputs} clicks): worst pointerdown wait ${fmt(worst('inputWait'))} ms, ` +
+      `worst 5 ms timer gap ${fmt(worst('timerGap'))} ms, longest main-thread task ${fmt(worst('longTask'))} ms`,
+    `orbit (mouse drag, ${dragSeconds.toFixed(1)} s) of the 200000-triangle mesh: ${orbitFps.toFixed(1)} frames/s`,
+    `renderer: ${gl}; canvas ${canvasSize} px; load average ${(await import('node:os')).loadavg()[0].toFixed(1)}`,
+  ];
+  writeFileSync(join(outDir, 'budget.txt'), lines.join('\n') + '\n');
+  for (const line of lines) console.log(`figure: ${line}`);
+  // The 100 ms budget is a figure, reported (budget.txt), not counted as a
+  // pass or a failure: it depends on the machine's load.
+  console.log(`${median <= 100 ? 'MET' : 'NOT MET'}: 100 ms budget for a 200,000-triangle mesh (${fmt(median)} ms)`);
+  // Responsiveness is a figure too (it depends on the load as much); what is
+  // checked is that the clicks were really made and handled.
+  console.log(`${worst('inputWait') < 100 ? 'MET' : 'NOT MET'}: clicks handled within 100 ms while the mesh is prepared ` +
+              `(worst ${fmt(worst('inputWait'))} ms of ${inputs} clicks)`);
+  check('clicks made during the updates reached the page', inputs >= runs.length, `${inputs} clicks`);
   check('the drawn count follows the big mesh', Number(await text('triangles')) === 200000);
 
   check('no console error', consoleErrors.length === 0, consoleErrors.join(' | '));
@@ -193,6 +392,7 @@ try {
   failed = true;
 } finally {
   if (browser) await browser.close();
+  proxy.close();
   daemon.kill('SIGTERM');
   await new Promise((r) => (daemon.exitCode !== null ? r() : daemon.on('exit', r)));
   rmSync(work, { recursive: true, force: true });
