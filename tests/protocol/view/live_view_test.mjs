@@ -11,11 +11,12 @@
 import { spawn } from 'node:child_process';
 import { createHash } from 'node:crypto';
 import { mkdirSync, mkdtempSync, rmSync, writeFileSync } from 'node:fs';
-import http from 'node:http';
-import net from 'node:net';
+import { dirname } from 'node:path';
+import { fileURLToPath } from 'node:url';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { chromium } from 'playwright-core';
+import puppeteer from 'puppeteer-core';
 
 const [laminad, outDir] = process.argv.slice(2);
 if (!laminad || !outDir) {
@@ -86,50 +87,22 @@ const base = await new Promise((resolve, reject) => {
 const api = (path, token, options = {}) =>
   fetch(new URL(path, base), { ...options, headers: { Authorization: `Bearer ${token}`, ...(options.headers || {}) } });
 
-// ---- the proxy the browser talks to. While `bigMesh` is set it answers
-// GET /api/v1/mesh with it (revision BIG_REVISION) and reports that
-// revision in /api/v1/status, so the page's status poll does not fetch the
-// mesh again between the timed runs.
+// ---- the proxy the browser talks to (proxy.mjs, a process of its own so
+// that this script's work does not delay what it serves).
 const BIG_REVISION = 999999;
-let bigMesh = null;
-const upstream = new URL(base);
-const proxy = http.createServer((request, response) => {
-  if (bigMesh && request.url.startsWith('/api/v1/mesh')) {
-    response.writeHead(200, { 'Content-Type': 'application/octet-stream', 'Content-Length': bigMesh.length,
-                              'X-Lamina-Revision': String(BIG_REVISION), 'Cache-Control': 'no-store' });
-    response.end(bigMesh);
-    return;
-  }
-  const patchStatus = bigMesh && request.url.startsWith('/api/v1/status');
-  const forward = http.request({ host: upstream.hostname, port: upstream.port, method: request.method, path: request.url,
-                                 headers: request.headers }, (answer) => {
-    if (!patchStatus || answer.statusCode !== 200) { response.writeHead(answer.statusCode, answer.headers); answer.pipe(response); return; }
-    const chunks = [];
-    answer.on('data', (c) => chunks.push(c));
-    answer.on('end', () => {
-      const status = JSON.parse(Buffer.concat(chunks).toString());
-      status.mesh_revision = BIG_REVISION;
-      const body = JSON.stringify(status);
-      response.writeHead(200, { ...answer.headers, 'content-length': Buffer.byteLength(body) });
-      response.end(body);
-    });
+const proxy = spawn(process.execPath, [join(dirname(fileURLToPath(import.meta.url)), 'proxy.mjs'), base, String(BIG_REVISION)],
+                    { stdio: ['ignore', 'pipe', 'inherit'] });
+const pageBase = await new Promise((resolve, reject) => {
+  let out = '';
+  proxy.stdout.on('data', (chunk) => {
+    out += chunk;
+    const m = /^proxy: (http:\/\/127\.0\.0\.1:\d+\/)/m.exec(out);
+    if (m) resolve(m[1]);
   });
-  forward.on('error', () => response.destroy());
-  request.pipe(forward);
+  proxy.on('exit', (code) => reject(new Error(`the proxy exited (${code})`)));
 });
-proxy.on('upgrade', (request, socket, head) => {
-  const peer = net.connect(Number(upstream.port), upstream.hostname, () => {
-    let lines = `${request.method} ${request.url} HTTP/1.1\r\n`;
-    for (let i = 0; i < request.rawHeaders.length; i += 2) lines += `${request.rawHeaders[i]}: ${request.rawHeaders[i + 1]}\r\n`;
-    peer.write(lines + '\r\n');
-    peer.write(head);
-    socket.pipe(peer).pipe(socket);
-  });
-  peer.on('error', () => socket.destroy());
-  socket.on('error', () => peer.destroy());
-});
-await new Promise((resolve) => proxy.listen(0, '127.0.0.1', resolve));
-const pageBase = `http://127.0.0.1:${proxy.address().port}/`;
+/// From now on the proxy answers GET /api/v1/mesh with `ply` (null: laminad's again).
+const serveBigMesh = (ply) => fetch(new URL('/__proxy/big-mesh', pageBase), { method: ply ? 'PUT' : 'DELETE', body: ply || undefined });
 
 // Share of a screenshot's pixels that differ from the page background (#16181d),
 // and share of pixels that differ between two screenshots; decoded by the page.
@@ -301,7 +274,8 @@ try {
   // held for the next frame as a pointermove is) and the page records how
   // long each pointerdown waited, the longest gap of a 5 ms timer and the
   // longest main-thread task. An orbit is measured after, as frames/s.
-  bigMesh = syntheticPly(200000);
+  const served = await serveBigMesh(syntheticPly(200000));
+  if (!served.ok) throw new Error(`the proxy did not take the big mesh: HTTP ${served.status}`);
   await sleep(2500);   // a status poll sees BIG_REVISION before the timed runs
   const runs = [];
   const box = await page.locator('#viewport canvas').boundingBox();
@@ -318,6 +292,12 @@ try {
         probe.observer = new PerformanceObserver((list) => { for (const e of list.getEntries()) probe.longTasks.push(e.duration); });
         probe.observer.observe({ type: 'longtask' });
       }
+      // What the longest frame's time went to, by script (Long Animation Frames).
+      probe.frames = [];
+      if (PerformanceObserver.supportedEntryTypes?.includes('long-animation-frame')) {
+        probe.loaf = new PerformanceObserver((list) => { for (const e of list.getEntries()) probe.frames.push(e.toJSON()); });
+        probe.loaf.observe({ type: 'long-animation-frame' });
+      }
     });
     let updating = true;
     const update = page.evaluate(async () => {
@@ -331,9 +311,15 @@ try {
       await new Promise((r) => setTimeout(r, 50));
       clearInterval(probe.timer);
       probe.observer?.disconnect();
+      probe.loaf?.disconnect();
+      const longest = probe.frames.sort((a, b) => b.duration - a.duration)[0];
+      const where = longest ? `${longest.duration.toFixed(0)} ms frame: ` + [
+        ...longest.scripts.map((x) => `${x.invoker || x.invokerType} ${x.duration.toFixed(0)} ms`),
+        `rendering ${(longest.duration - (longest.renderStart - longest.startTime) + 0).toFixed(0)} ms`,
+        `blocking ${longest.blockingDuration.toFixed(0)} ms`].join(', ') : 'none';
       document.removeEventListener('pointerdown', probe.onDown);
       return { inputs: probe.inputWaits.length, inputWait: Math.max(0, ...probe.inputWaits), timerGap: probe.timerGap,
-               longTask: Math.max(0, ...probe.longTasks) };
+               longTask: Math.max(0, ...probe.longTasks), where };
     });
     runs.push(run);
   }
@@ -364,12 +350,13 @@ try {
   const dragSeconds = (Date.now() - dragStart) / 1000;
   const orbitFps = ((await page.evaluate(() => window.lamina.frames)) - framesBefore) / dragSeconds;
   const canvasSize = await page.evaluate(() => { const c = document.querySelector('#viewport canvas'); return `${c.width}x${c.height}`; });
+  const slowest = runs.reduce((a, r) => (r.responsiveness.longTask > a.responsiveness.longTask ? r : a), runs[0]);
   const lines = [
     `mesh event -> 200000 triangles drawn (GPU fence signalled): median ${fmt(median)} ms of ${samples.map(fmt).join(', ')}`,
     `median run: ${phases} ms`,
     `mesh event -> triangles/revision numbers set: median ${fmt(numbers[Math.floor(numbers.length / 2)])} ms of ${numbers.map(fmt).join(', ')}`,
     `while updating (all ${runs.length} runs, ${inputs} clicks): worst pointerdown wait ${fmt(worst('inputWait'))} ms, ` +
-      `worst 5 ms timer gap ${fmt(worst('timerGap'))} ms, longest main-thread task ${fmt(worst('longTask'))} ms`,
+      `worst 5 ms timer gap ${fmt(worst('timerGap'))} ms, longest main-thread task ${fmt(worst('longTask'))} ms (${slowest.responsiveness.where})`,
     `orbit (mouse drag, ${dragSeconds.toFixed(1)} s) of the 200000-triangle mesh: ${orbitFps.toFixed(1)} frames/s`,
     `renderer: ${gl}; canvas ${canvasSize} px; load average ${(await import('node:os')).loadavg()[0].toFixed(1)}`,
   ];
@@ -385,6 +372,64 @@ try {
   check('clicks made during the updates reached the page', inputs >= runs.length, `${inputs} clicks`);
   check('the drawn count follows the big mesh', Number(await text('triangles')) === 200000);
 
+  // ---- Firefox: Debian's firefox-esr, driven by puppeteer-core over WebDriver
+  // BiDi (Playwright's firefox driver needs Playwright's own patched build).
+  // WebGL there is Mesa's llvmpipe, through EGL.
+  const firefox = await puppeteer.launch({
+    browser: 'firefox', executablePath: process.env.FIREFOX || '/usr/bin/firefox-esr', headless: true,
+    extraPrefsFirefox: { 'webgl.force-enabled': true, 'webgl.disable-fail-if-major-performance-caveat': true },
+    // Headless has no X display for GLX: WebGL only comes up through EGL.
+    env: { ...process.env, LIBGL_ALWAYS_SOFTWARE: '1', MOZ_WEBGL_FORCE_EGL: '1' },
+  });
+  try {
+    const fox = await firefox.newPage();
+    await fox.setViewport({ width: 1280, height: 800 });
+    const foxErrors = [];
+    fox.on('console', (m) => { if (m.type() === 'error') foxErrors.push(m.text()); else if (process.env.LAMINA_VIEW_DEBUG) console.log(`firefox ${m.type()}: ${m.text()}`); });
+    fox.on('pageerror', (e) => foxErrors.push(String(e)));
+    const foxText = (id) => fox.$eval(`#${id}`, (e) => e.textContent);
+    await serveBigMesh(null);   // laminad's own mesh first
+    await fox.goto(`${pageBase}#token=${viewerToken}`);
+    await until('firefox to draw the mesh', async () => Number(await foxText('revision')) === status.mesh_revision, 30000)
+      .catch(async (error) => {
+        const messages = await fox.$eval('#messages', (e) => e.textContent).catch(() => '');
+        throw new Error(`${error.message}; revision ${await foxText('revision')}, messages: ${messages}; console: ${foxErrors.join(' | ')}`);
+      });
+    check('firefox: triangles equals the PLY at the same revision', Number(await foxText('triangles')) === faces,
+          `page ${await foxText('triangles')}, PLY ${faces} at revision ${status.mesh_revision}`);
+    await fox.click('#fit');
+    await sleep(500);
+    const foxShot = Buffer.from(await (await fox.$('#viewport canvas')).screenshot({ path: join(outDir, 'live-view-firefox.png') }));
+    const foxLit = await litShare(page, foxShot);
+    check('firefox: the canvas is not blank', foxLit > 0.01, `${(100 * foxLit).toFixed(1)}% of pixels show the part`);
+    const foxGl = await fox.evaluate(() => {
+      const c = document.createElement('canvas').getContext('webgl2');
+      return c ? c.getParameter(c.RENDERER) : 'no WebGL2';
+    });
+    // The budget in firefox too: the same 200,000-triangle mesh, 5 timed updates.
+    await serveBigMesh(syntheticPly(200000));
+    const foxRuns = [];
+    for (let i = 0; i < 5; i++)
+      foxRuns.push(await fox.evaluate(async () => { await window.lamina.reload(); return { ms: window.lamina.lastUpdateMs, phases: window.lamina.lastUpdatePhases }; }));
+    foxRuns.sort((a, b) => a.ms - b.ms);
+    const foxMiddle = foxRuns[2];
+    const foxLine = `firefox ${await firefox.version()} (${foxGl}): mesh event -> 200000 triangles drawn: median ${foxMiddle.ms.toFixed(1)} ms ` +
+      `of ${foxRuns.map((r) => r.ms.toFixed(1)).join(', ')}; median run: ` +
+      `${Object.entries(foxMiddle.phases || {}).map(([k, v]) => `${k} ${v.toFixed(1)}`).join(', ')} ms`;
+    console.log(`figure: ${foxLine}`);
+    writeFileSync(join(outDir, 'budget.txt'), `${foxLine}\n`, { flag: 'a' });
+    check('firefox: the drawn count follows the big mesh', Number(await foxText('triangles')) === 200000);
+    const foxRefused = await firefox.newPage();
+    await foxRefused.goto(`${pageBase}#token=not-a-token`);
+    await until('the refusal in firefox', async () => (await foxRefused.$eval('#auth-message', (e) => e.textContent)).includes('401'), 10000)
+      .catch(() => false);
+    check('firefox: a wrong token shows the refusal', (await foxRefused.$eval('#auth-message', (e) => e.textContent)).includes('401'));
+    // A refused page logs its 401s; only the page under test must be clean.
+    check('firefox: no console error', foxErrors.length === 0, foxErrors.join(' | '));
+  } finally {
+    await firefox.close();
+  }
+
   check('no console error', consoleErrors.length === 0, consoleErrors.join(' | '));
   check('no request leaves laminad', external.length === 0, external.join(' '));
 } catch (error) {
@@ -392,7 +437,7 @@ try {
   failed = true;
 } finally {
   if (browser) await browser.close();
-  proxy.close();
+  proxy.kill('SIGTERM');
   daemon.kill('SIGTERM');
   await new Promise((r) => (daemon.exitCode !== null ? r() : daemon.on('exit', r)));
   rmSync(work, { recursive: true, force: true });
