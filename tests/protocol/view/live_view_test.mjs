@@ -146,9 +146,14 @@ async function changedShare(page, before, after) {
 let browser;
 let failed = false;
 try {
+  // No --disable-gpu: with it chromium composites in software and reads
+  // every WebGL frame back on the page's main thread (GLES2::ReadPixels in
+  // the frame's Commit, 160-660 ms for a 200,000-triangle frame in a trace),
+  // which no real browser does. Without it the compositor runs in the GPU
+  // process, here on SwiftShader too: still no GPU.
   browser = await chromium.launch({
     executablePath: process.env.CHROMIUM || '/usr/bin/chromium',
-    args: ['--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking',
+    args: ['--no-sandbox', '--disable-quic', '--no-first-run', '--disable-background-networking',
            '--disable-component-update', '--disable-sync', '--use-angle=swiftshader', '--enable-unsafe-swiftshader'],
   });
   const context = await browser.newContext({ viewport: { width: 1280, height: 800 } });
@@ -313,10 +318,11 @@ try {
       probe.observer?.disconnect();
       probe.loaf?.disconnect();
       const longest = probe.frames.sort((a, b) => b.duration - a.duration)[0];
-      const where = longest ? `${longest.duration.toFixed(0)} ms frame: ` + [
+      // A long frame whose scripts are short and whose blocking time is 0 was
+      // waiting (for the GPU process or the CPU), not keeping the page busy.
+      const where = longest ? `longest frame ${longest.duration.toFixed(0)} ms: ` + [
         ...longest.scripts.map((x) => `${x.invoker || x.invokerType} ${x.duration.toFixed(0)} ms`),
-        `rendering ${(longest.duration - (longest.renderStart - longest.startTime) + 0).toFixed(0)} ms`,
-        `blocking ${longest.blockingDuration.toFixed(0)} ms`].join(', ') : 'none';
+        `blocking ${longest.blockingDuration.toFixed(0)} ms`].join(', ') : 'no long frame';
       document.removeEventListener('pointerdown', probe.onDown);
       return { inputs: probe.inputWaits.length, inputWait: Math.max(0, ...probe.inputWaits), timerGap: probe.timerGap,
                longTask: Math.max(0, ...probe.longTasks), where };
