@@ -2,12 +2,21 @@
 // simulated sphere, in Debian's chromium driven by playwright-core.
 //   node live_view_test.mjs LAMINAD OUT_DIR
 // Screenshots and the measured figures land in OUT_DIR.
+//
+// The page is loaded through a small HTTP proxy in front of laminad (every
+// request and the WebSocket pass through unchanged), so that for the
+// 200,000-triangle budget run the big mesh comes over real loopback HTTP
+// like laminad's own, not through Playwright's request interception (which
+// alone took 0.3-1.4 s to hand over 3.4 MB).
 import { spawn } from 'node:child_process';
 import { createHash } from 'node:crypto';
 import { mkdirSync, mkdtempSync, rmSync, writeFileSync } from 'node:fs';
+import { dirname } from 'node:path';
+import { fileURLToPath } from 'node:url';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { chromium } from 'playwright-core';
+import puppeteer from 'puppeteer-core';
 
 const [laminad, outDir] = process.argv.slice(2);
 if (!laminad || !outDir) {
@@ -78,12 +87,73 @@ const base = await new Promise((resolve, reject) => {
 const api = (path, token, options = {}) =>
   fetch(new URL(path, base), { ...options, headers: { Authorization: `Bearer ${token}`, ...(options.headers || {}) } });
 
+// ---- the proxy the browser talks to (proxy.mjs, a process of its own so
+// that this script's work does not delay what it serves).
+const BIG_REVISION = 999999;
+const proxy = spawn(process.execPath, [join(dirname(fileURLToPath(import.meta.url)), 'proxy.mjs'), base, String(BIG_REVISION)],
+                    { stdio: ['ignore', 'pipe', 'inherit'] });
+const pageBase = await new Promise((resolve, reject) => {
+  let out = '';
+  proxy.stdout.on('data', (chunk) => {
+    out += chunk;
+    const m = /^proxy: (http:\/\/127\.0\.0\.1:\d+\/)/m.exec(out);
+    if (m) resolve(m[1]);
+  });
+  proxy.on('exit', (code) => reject(new Error(`the proxy exited (${code})`)));
+});
+/// From now on the proxy answers GET /api/v1/mesh with `ply` (null: laminad's again).
+const serveBigMesh = (ply) => fetch(new URL('/__proxy/big-mesh', pageBase), { method: ply ? 'PUT' : 'DELETE', body: ply || undefined });
+
+// Share of a screenshot's pixels that differ from the page background (#16181d),
+// and share of pixels that differ between two screenshots; decoded by the page.
+async function litShare(page, png) {
+  return page.evaluate(async (b64) => {
+    const image = new Image();
+    image.src = `data:image/png;base64,${b64}`;
+    await image.decode();
+    const canvas = document.createElement('canvas');
+    canvas.width = image.width; canvas.height = image.height;
+    const g = canvas.getContext('2d');
+    g.drawImage(image, 0, 0);
+    const data = g.getImageData(0, 0, canvas.width, canvas.height).data;
+    let lit = 0;
+    for (let i = 0; i < data.length; i += 4)
+      if (Math.abs(data[i] - 0x16) + Math.abs(data[i + 1] - 0x18) + Math.abs(data[i + 2] - 0x1d) > 24) lit++;
+    return lit / (data.length / 4);
+  }, png.toString('base64'));
+}
+async function changedShare(page, before, after) {
+  return page.evaluate(async ([a, b]) => {
+    const pixels = async (b64) => {
+      const image = new Image();
+      image.src = `data:image/png;base64,${b64}`;
+      await image.decode();
+      const canvas = document.createElement('canvas');
+      canvas.width = image.width; canvas.height = image.height;
+      const g = canvas.getContext('2d');
+      g.drawImage(image, 0, 0);
+      return g.getImageData(0, 0, canvas.width, canvas.height).data;
+    };
+    const [p, q] = [await pixels(a), await pixels(b)];
+    if (p.length !== q.length) return 1;
+    let changed = 0;
+    for (let i = 0; i < p.length; i += 4)
+      if (Math.abs(p[i] - q[i]) + Math.abs(p[i + 1] - q[i + 1]) + Math.abs(p[i + 2] - q[i + 2]) > 24) changed++;
+    return changed / (p.length / 4);
+  }, [before.toString('base64'), after.toString('base64')]);
+}
+
 let browser;
 let failed = false;
 try {
+  // No --disable-gpu: with it chromium composites in software and reads
+  // every WebGL frame back on the page's main thread (GLES2::ReadPixels in
+  // the frame's Commit, 160-660 ms for a 200,000-triangle frame in a trace),
+  // which no real browser does. Without it the compositor runs in the GPU
+  // process, here on SwiftShader too: still no GPU.
   browser = await chromium.launch({
     executablePath: process.env.CHROMIUM || '/usr/bin/chromium',
-    args: ['--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking',
+    args: ['--no-sandbox', '--disable-quic', '--no-first-run', '--disable-background-networking',
            '--disable-component-update', '--disable-sync', '--use-angle=swiftshader', '--enable-unsafe-swiftshader'],
   });
   const context = await browser.newContext({ viewport: { width: 1280, height: 800 } });
@@ -103,9 +173,9 @@ try {
     else if (r.status() >= 400) consoleErrors.push(`HTTP ${r.status()} ${r.url()}`);
   });
   const external = [];
-  page.on('request', (r) => { if (!r.url().startsWith(base.replace(/\/$/, '')) && !r.url().startsWith('data:')) external.push(r.url()); });
+  page.on('request', (r) => { if (!r.url().startsWith(pageBase.replace(/\/$/, '')) && !r.url().startsWith('data:')) external.push(r.url()); });
 
-  await page.goto(`${base}#token=${viewerToken}`);
+  await page.goto(`${pageBase}#token=${viewerToken}`);
   check('the token leaves the address bar', !page.url().includes('token='), page.url());
 
   const started = await api('/api/v1/scan', operatorToken, { method: 'POST' });
@@ -134,57 +204,237 @@ try {
 
   await page.evaluate(() => document.getElementById('fit').click());
   await sleep(500);
-  await page.locator('#viewport canvas').screenshot({ path: join(outDir, 'live-view-done.png') });
+  const doneShot = await page.locator('#viewport canvas').screenshot({ path: join(outDir, 'live-view-done.png') });
   await page.screenshot({ path: join(outDir, 'live-view-page.png') });
-  const painted = await page.evaluate(() => {
-    const source = document.querySelector('#viewport canvas');
-    const copy = document.createElement('canvas');
-    copy.width = source.width; copy.height = source.height;
-    const g = copy.getContext('2d');
-    g.drawImage(source, 0, 0);
-    const data = g.getImageData(0, 0, copy.width, copy.height).data;
-    let lit = 0;
-    for (let i = 0; i < data.length; i += 4)
-      if (Math.abs(data[i] - 0x16) + Math.abs(data[i + 1] - 0x18) + Math.abs(data[i + 2] - 0x1d) > 24) lit++;
-    return lit / (data.length / 4);
-  });
+  // What the screen shows (the screenshot), not a read-back of the WebGL buffer.
+  const painted = await litShare(page, doneShot);
   check('the canvas is not blank', painted > 0.01, `${(100 * painted).toFixed(1)}% of pixels show the part`);
   check('viewer sees no operator actions', await page.locator('#operator').isHidden());
 
   const operatorPage = await context.newPage();
-  await operatorPage.goto(`${base}#token=${operatorToken}`);
+  await operatorPage.goto(`${pageBase}#token=${operatorToken}`);
   await until('operator actions', () => operatorPage.locator('#operator').isVisible(), 10000).catch(() => false);
   check('operator sees pause, resume and abort', await operatorPage.locator('#operator').isVisible());
 
   const refused = await context.newPage();
-  await refused.goto(`${base}#token=not-a-token`);
+  await refused.goto(`${pageBase}#token=not-a-token`);
   await until('the refusal', () => refused.locator('#auth').isVisible(), 10000).catch(() => false);
   const refusal = await refused.locator('#auth-message').innerText();
   check('a wrong token shows the refusal', refusal.includes('401'), refusal);
   await refused.screenshot({ path: join(outDir, 'live-view-refused.png') });
+  // Only the page under test draws during the budget runs (they share the GPU process).
+  await operatorPage.close();
+  await refused.close();
 
-  // Budget: a 200,000-triangle mesh drawn within 100 ms of its mesh event.
-  const big = syntheticPly(200000);
-  await page.route('**/api/v1/mesh?*', (route) =>
-    route.fulfill({ status: 200, body: big, headers: { 'Content-Type': 'application/octet-stream', 'X-Lamina-Revision': '999999' } }));
+  // ---- tablet: portrait and landscape, touch only (hasTouch, isMobile, 2x pixels)
+  for (const [name, width, height] of [['portrait', 768, 1024], ['landscape', 1024, 768]]) {
+    const tablet = await browser.newContext({ viewport: { width, height }, hasTouch: true, isMobile: true, deviceScaleFactor: 2 });
+    const tab = await tablet.newPage();
+    const tabErrors = [];
+    tab.on('pageerror', (e) => tabErrors.push(String(e)));
+    tab.on('console', (m) => { if (m.type() === 'error' && !/status of 404/.test(m.text())) tabErrors.push(m.text()); });
+    await tab.goto(`${pageBase}#token=${viewerToken}`);
+    await until(`the ${name} tablet to draw the mesh`, async () => Number(await tab.locator('#triangles').innerText()) === faces, 30000);
+    // Usable: the numbers and the Fit button on screen, the canvas large.
+    const inView = async (selector) => {
+      const box = await tab.locator(selector).boundingBox();
+      return box !== null && box.width > 0 && box.x >= 0 && box.y >= 0 && box.x + box.width <= width && box.y + box.height <= height;
+    };
+    const visible = [];
+    for (const selector of ['#fit', '#triangles', '#levels-done', '#state', '#revision']) if (!(await inView(selector))) visible.push(selector);
+    check(`tablet ${name}: the numbers and Fit are on screen`, visible.length === 0, visible.length ? `off screen: ${visible.join(' ')}` : '');
+    const canvasBox = await tab.locator('#viewport canvas').boundingBox();
+    const canvasShare = canvasBox ? (canvasBox.width * canvasBox.height) / (width * height) : 0;
+    check(`tablet ${name}: the canvas takes a good part of the screen`, canvasShare >= 0.4,
+          `${Math.round(canvasBox?.width)}x${Math.round(canvasBox?.height)} CSS px, ${(100 * canvasShare).toFixed(0)}% of the screen`);
+    await tab.tap('#fit');
+    await sleep(500);
+    const before = await tab.locator('#viewport canvas').screenshot();
+    const lit = await litShare(tab, before);
+    check(`tablet ${name}: the canvas is not blank`, lit > 0.01, `${(100 * lit).toFixed(1)}% of pixels show the part`);
+    // Orbit with one finger: a drag across the canvas through CDP touch events.
+    const cdp = await tablet.newCDPSession(tab);
+    const cx = canvasBox.x + canvasBox.width / 2, cy = canvasBox.y + canvasBox.height / 2;
+    await cdp.send('Input.dispatchTouchEvent', { type: 'touchStart', touchPoints: [{ x: cx, y: cy }] });
+    for (let k = 1; k <= 10; k++) {
+      await cdp.send('Input.dispatchTouchEvent', { type: 'touchMove', touchPoints: [{ x: cx + 15 * k, y: cy + 4 * k }] });
+      await sleep(16);
+    }
+    await cdp.send('Input.dispatchTouchEvent', { type: 'touchEnd', touchPoints: [] });
+    await sleep(800);   // damping settles
+    const after = await tab.locator('#viewport canvas').screenshot();
+    const moved = await changedShare(tab, before, after);
+    check(`tablet ${name}: a one-finger drag orbits the view`, moved > 0.01, `${(100 * moved).toFixed(1)}% of pixels changed`);
+    await tab.screenshot({ path: join(outDir, `live-view-tablet-${name}.png`) });
+    check(`tablet ${name}: no console error`, tabErrors.length === 0, tabErrors.join(' | '));
+    await tablet.close();
+  }
+
+  // ---- budget: a 200,000-triangle mesh drawn within 100 ms of its mesh
+  // event, the page responsive meanwhile. The page times each update from
+  // the moment it handles the event (here window.lamina.reload(), which
+  // stands for the WebSocket message) to the moment a WebGL fence after the
+  // frame drawing the new mesh is signalled (the GPU finished it). Meanwhile
+  // the test clicks the side panel every 40 ms (discrete input, dispatched at once, not
+  // held for the next frame as a pointermove is) and the page records how
+  // long each pointerdown waited, the longest gap of a 5 ms timer and the
+  // longest main-thread task. An orbit is measured after, as frames/s.
+  const served = await serveBigMesh(syntheticPly(200000));
+  if (!served.ok) throw new Error(`the proxy did not take the big mesh: HTTP ${served.status}`);
+  await sleep(2500);   // a status poll sees BIG_REVISION before the timed runs
   const runs = [];
-  for (let i = 0; i < 5; i++) {
-    runs.push(await page.evaluate(async () => {
+  const box = await page.locator('#viewport canvas').boundingBox();
+  const aside = await page.locator('aside').boundingBox();
+  for (let i = 0; i < 7; i++) {
+    await page.evaluate(() => {
+      const probe = { inputWaits: [], timerGap: 0, longTasks: [] };
+      window.__probe = probe;
+      let last = performance.now();
+      probe.timer = setInterval(() => { const now = performance.now(); probe.timerGap = Math.max(probe.timerGap, now - last); last = now; }, 5);
+      probe.onDown = (e) => probe.inputWaits.push(performance.now() - e.timeStamp);
+      document.addEventListener('pointerdown', probe.onDown);
+      if (typeof PerformanceObserver !== 'undefined' && PerformanceObserver.supportedEntryTypes?.includes('longtask')) {
+        probe.observer = new PerformanceObserver((list) => { for (const e of list.getEntries()) probe.longTasks.push(e.duration); });
+        probe.observer.observe({ type: 'longtask' });
+      }
+      // What the longest frame's time went to, by script (Long Animation Frames).
+      probe.frames = [];
+      if (PerformanceObserver.supportedEntryTypes?.includes('long-animation-frame')) {
+        probe.loaf = new PerformanceObserver((list) => { for (const e of list.getEntries()) probe.frames.push(e.toJSON()); });
+        probe.loaf.observe({ type: 'long-animation-frame' });
+      }
+    });
+    let updating = true;
+    const update = page.evaluate(async () => {
       await window.lamina.reload();
-      return { ms: window.lamina.lastUpdateMs, phases: window.lamina.lastUpdatePhases };
-    }));
+      return { ms: window.lamina.lastUpdateMs, numbersMs: window.lamina.lastNumbersMs, phases: window.lamina.lastUpdatePhases };
+    }).finally(() => { updating = false; });
+    for (let k = 0; updating && k < 100; k++) { await page.mouse.click(aside.x + 20, aside.y + aside.height - 20); await sleep(40); }
+    const run = await update;
+    run.responsiveness = await page.evaluate(async () => {
+      const probe = window.__probe;
+      await new Promise((r) => setTimeout(r, 50));
+      clearInterval(probe.timer);
+      probe.observer?.disconnect();
+      probe.loaf?.disconnect();
+      const longest = probe.frames.sort((a, b) => b.duration - a.duration)[0];
+      // A long frame whose scripts are short and whose blocking time is 0 was
+      // waiting (for the GPU process or the CPU), not keeping the page busy.
+      const where = longest ? `longest frame ${longest.duration.toFixed(0)} ms: ` + [
+        ...longest.scripts.map((x) => `${x.invoker || x.invokerType} ${x.duration.toFixed(0)} ms`),
+        `blocking ${longest.blockingDuration.toFixed(0)} ms`].join(', ') : 'no long frame';
+      document.removeEventListener('pointerdown', probe.onDown);
+      return { inputs: probe.inputWaits.length, inputWait: Math.max(0, ...probe.inputWaits), timerGap: probe.timerGap,
+               longTask: Math.max(0, ...probe.longTasks), where };
+    });
+    runs.push(run);
   }
   runs.sort((a, b) => a.ms - b.ms);
   const samples = runs.map((r) => r.ms);
-  const median = samples[2];
-  // Where the median run's time went: fetch (event to body), parse, normals, draw (two frames).
-  const phases = Object.entries(runs[2].phases || {}).map(([k, v]) => `${k} ${v.toFixed(1)}`).join(', ');
-  writeFileSync(join(outDir, 'budget.txt'), `mesh event -> 200000 triangles drawn: median ${median.toFixed(1)} ms of ${samples.map((s) => s.toFixed(1)).join(', ')}; median run: ${phases} ms\n`);
-  console.log(`figure: mesh event -> 200000-triangle mesh drawn, median ${median.toFixed(1)} ms (${samples.map((s) => s.toFixed(1)).join(', ')}); median run: ${phases} ms`);
-  // The 100 ms budget is a figure, reported, not yet met (see budget.txt);
-  // it is not counted as a pass.
-  console.log(`${median <= 100 ? 'MET' : 'NOT MET'}: 100 ms budget for a 200,000-triangle mesh (${median.toFixed(1)} ms)`);
+  const middle = runs[Math.floor(runs.length / 2)];
+  const median = middle.ms;
+  const fmt = (v) => v.toFixed(1);
+  const phases = Object.entries(middle.phases || {}).map(([k, v]) => `${k} ${fmt(v)}`).join(', ');
+  const numbers = runs.map((r) => r.numbersMs).sort((a, b) => a - b);
+  const worst = (key) => Math.max(...runs.map((r) => r.responsiveness[key]));
+  const inputs = runs.reduce((n, r) => n + r.responsiveness.inputs, 0);
+  const gl = await page.evaluate(() => {
+    const c = document.createElement('canvas').getContext('webgl2');
+    const info = c && c.getExtension('WEBGL_debug_renderer_info');
+    return info ? c.getParameter(info.UNMASKED_RENDERER_WEBGL) : 'unknown';
+  });
+  // An orbit of the 200,000-triangle mesh: frames drawn during a 2 s mouse drag.
+  const framesBefore = await page.evaluate(() => window.lamina.frames);
+  const dragStart = Date.now();
+  await page.mouse.move(box.x + box.width / 2, box.y + box.height / 2);
+  await page.mouse.down();
+  for (let k = 0; Date.now() - dragStart < 2000; k++) {
+    await page.mouse.move(box.x + box.width / 2 + 3 * (k % 60), box.y + box.height / 2 + (k % 20));
+    await sleep(10);
+  }
+  await page.mouse.up();
+  const dragSeconds = (Date.now() - dragStart) / 1000;
+  const orbitFps = ((await page.evaluate(() => window.lamina.frames)) - framesBefore) / dragSeconds;
+  const canvasSize = await page.evaluate(() => { const c = document.querySelector('#viewport canvas'); return `${c.width}x${c.height}`; });
+  const slowest = runs.reduce((a, r) => (r.responsiveness.longTask > a.responsiveness.longTask ? r : a), runs[0]);
+  const lines = [
+    `mesh event -> 200000 triangles drawn (GPU fence signalled): median ${fmt(median)} ms of ${samples.map(fmt).join(', ')}`,
+    `median run: ${phases} ms`,
+    `mesh event -> triangles/revision numbers set: median ${fmt(numbers[Math.floor(numbers.length / 2)])} ms of ${numbers.map(fmt).join(', ')}`,
+    `while updating (all ${runs.length} runs, ${inputs} clicks): worst pointerdown wait ${fmt(worst('inputWait'))} ms, ` +
+      `worst 5 ms timer gap ${fmt(worst('timerGap'))} ms, longest main-thread task ${fmt(worst('longTask'))} ms (${slowest.responsiveness.where})`,
+    `orbit (mouse drag, ${dragSeconds.toFixed(1)} s) of the 200000-triangle mesh: ${orbitFps.toFixed(1)} frames/s`,
+    `renderer: ${gl}; canvas ${canvasSize} px; load average ${(await import('node:os')).loadavg()[0].toFixed(1)}`,
+  ];
+  writeFileSync(join(outDir, 'budget.txt'), lines.join('\n') + '\n');
+  for (const line of lines) console.log(`figure: ${line}`);
+  // The 100 ms budget is a figure, reported (budget.txt), not counted as a
+  // pass or a failure: it depends on the machine's load.
+  console.log(`${median <= 100 ? 'MET' : 'NOT MET'}: 100 ms budget for a 200,000-triangle mesh (${fmt(median)} ms)`);
+  // Responsiveness is a figure too (it depends on the load as much); what is
+  // checked is that the clicks were really made and handled.
+  console.log(`${worst('inputWait') < 100 ? 'MET' : 'NOT MET'}: clicks handled within 100 ms while the mesh is prepared ` +
+              `(worst ${fmt(worst('inputWait'))} ms of ${inputs} clicks)`);
+  check('clicks made during the updates reached the page', inputs >= runs.length, `${inputs} clicks`);
   check('the drawn count follows the big mesh', Number(await text('triangles')) === 200000);
+
+  // ---- Firefox: Debian's firefox-esr, driven by puppeteer-core over WebDriver
+  // BiDi (Playwright's firefox driver needs Playwright's own patched build).
+  // WebGL there is Mesa's llvmpipe, through EGL.
+  const firefox = await puppeteer.launch({
+    browser: 'firefox', executablePath: process.env.FIREFOX || '/usr/bin/firefox-esr', headless: true,
+    extraPrefsFirefox: { 'webgl.force-enabled': true, 'webgl.disable-fail-if-major-performance-caveat': true },
+    // Headless has no X display for GLX: WebGL only comes up through EGL.
+    env: { ...process.env, LIBGL_ALWAYS_SOFTWARE: '1', MOZ_WEBGL_FORCE_EGL: '1' },
+  });
+  try {
+    const fox = await firefox.newPage();
+    await fox.setViewport({ width: 1280, height: 800 });
+    const foxErrors = [];
+    fox.on('console', (m) => { if (m.type() === 'error') foxErrors.push(m.text()); else if (process.env.LAMINA_VIEW_DEBUG) console.log(`firefox ${m.type()}: ${m.text()}`); });
+    fox.on('pageerror', (e) => foxErrors.push(String(e)));
+    const foxText = (id) => fox.$eval(`#${id}`, (e) => e.textContent);
+    await serveBigMesh(null);   // laminad's own mesh first
+    await fox.goto(`${pageBase}#token=${viewerToken}`);
+    await until('firefox to draw the mesh', async () => Number(await foxText('revision')) === status.mesh_revision, 30000)
+      .catch(async (error) => {
+        const messages = await fox.$eval('#messages', (e) => e.textContent).catch(() => '');
+        throw new Error(`${error.message}; revision ${await foxText('revision')}, messages: ${messages}; console: ${foxErrors.join(' | ')}`);
+      });
+    check('firefox: triangles equals the PLY at the same revision', Number(await foxText('triangles')) === faces,
+          `page ${await foxText('triangles')}, PLY ${faces} at revision ${status.mesh_revision}`);
+    await fox.click('#fit');
+    await sleep(500);
+    const foxShot = Buffer.from(await (await fox.$('#viewport canvas')).screenshot({ path: join(outDir, 'live-view-firefox.png') }));
+    const foxLit = await litShare(page, foxShot);
+    check('firefox: the canvas is not blank', foxLit > 0.01, `${(100 * foxLit).toFixed(1)}% of pixels show the part`);
+    const foxGl = await fox.evaluate(() => {
+      const c = document.createElement('canvas').getContext('webgl2');
+      return c ? c.getParameter(c.RENDERER) : 'no WebGL2';
+    });
+    // The budget in firefox too: the same 200,000-triangle mesh, 5 timed updates.
+    await serveBigMesh(syntheticPly(200000));
+    const foxRuns = [];
+    for (let i = 0; i < 5; i++)
+      foxRuns.push(await fox.evaluate(async () => { await window.lamina.reload(); return { ms: window.lamina.lastUpdateMs, phases: window.lamina.lastUpdatePhases }; }));
+    foxRuns.sort((a, b) => a.ms - b.ms);
+    const foxMiddle = foxRuns[2];
+    const foxLine = `firefox ${await firefox.version()} (${foxGl}): mesh event -> 200000 triangles drawn: median ${foxMiddle.ms.toFixed(1)} ms ` +
+      `of ${foxRuns.map((r) => r.ms.toFixed(1)).join(', ')}; median run: ` +
+      `${Object.entries(foxMiddle.phases || {}).map(([k, v]) => `${k} ${v.toFixed(1)}`).join(', ')} ms`;
+    console.log(`figure: ${foxLine}`);
+    writeFileSync(join(outDir, 'budget.txt'), `${foxLine}\n`, { flag: 'a' });
+    check('firefox: the drawn count follows the big mesh', Number(await foxText('triangles')) === 200000);
+    const foxRefused = await firefox.newPage();
+    await foxRefused.goto(`${pageBase}#token=not-a-token`);
+    await until('the refusal in firefox', async () => (await foxRefused.$eval('#auth-message', (e) => e.textContent)).includes('401'), 10000)
+      .catch(() => false);
+    check('firefox: a wrong token shows the refusal', (await foxRefused.$eval('#auth-message', (e) => e.textContent)).includes('401'));
+    // A refused page logs its 401s; only the page under test must be clean.
+    check('firefox: no console error', foxErrors.length === 0, foxErrors.join(' | '));
+  } finally {
+    await firefox.close();
+  }
 
   check('no console error', consoleErrors.length === 0, consoleErrors.join(' | '));
   check('no request leaves laminad', external.length === 0, external.join(' '));
@@ -193,6 +443,7 @@ try {
   failed = true;
 } finally {
   if (browser) await browser.close();
+  proxy.kill('SIGTERM');
   daemon.kill('SIGTERM');
   await new Promise((r) => (daemon.exitCode !== null ? r() : daemon.on('exit', r)));
   rmSync(work, { recursive: true, force: true });
