@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <limits>
 
 #include "reconstruct/polygon_util.hpp"
@@ -46,7 +47,6 @@ double tile_tube(const std::vector<Point2>& lower, double z_lower, std::uint32_t
     if (d < best) best = d, start = j;
   }
   const std::vector<double> ta = arc_parameters(lower, 0), tb = arc_parameters(upper, start);
-  auto b_at = [&](std::size_t j) -> const Point2& { return upper[(start + j) % n]; };
   auto b_ref = [&](std::size_t j) { return k_upper_vertex | (upper_base + static_cast<std::uint32_t>((start + j) % n)); };
   auto a_ref = [&](std::size_t i) { return k_lower_vertex | (lower_base + static_cast<std::uint32_t>(i % m)); };
 
@@ -57,6 +57,13 @@ double tile_tube(const std::vector<Point2>& lower, double z_lower, std::uint32_t
   thread_local std::vector<std::size_t> lo, hi, offset;
   thread_local std::vector<double> cost;
   thread_local std::vector<unsigned char> from_lower;
+  // Both contours unrolled from their start and closed (a[m] = a[0],
+  // b[n] = b[0]): the DP reads them without index wrapping.
+  thread_local std::vector<Point2> a, b;
+  a.assign(lower.begin(), lower.end());
+  a.push_back(lower[0]);
+  b.assign(upper.begin() + static_cast<std::ptrdiff_t>(start), upper.end());
+  b.insert(b.end(), upper.begin(), upper.begin() + static_cast<std::ptrdiff_t>(start) + 1);
   lo.assign(m + 1, 0);
   hi.assign(m + 1, 0);
   std::size_t j_star = 0;
@@ -83,22 +90,32 @@ double tile_tube(const std::vector<Point2>& lower, double z_lower, std::uint32_t
   auto at = [&](std::size_t i, std::size_t j) { return offset[i] + (j - lo[i]); };
   cost[at(0, 0)] = 0;
   for (std::size_t i = 0; i <= m; ++i) {
+    // Row i's cells and, for the step along the lower contour, row i - 1's
+    // (both indexed by j); lo[i - 1] <= lo[i] by construction.
+    // (Unsigned wrap-around keeps base + j in range.)
+    const std::size_t base = offset[i] - lo[i];
+    const std::size_t prev_base = i > 0 ? offset[i - 1] - lo[i - 1] : 0;
+    const std::size_t prev_hi = i > 0 ? hi[i - 1] : 0;
+    const Point2& ai = a[i];
     for (std::size_t j = lo[i]; j <= hi[i]; ++j) {
-      double& c = cost[at(i, j)];
-      if (i > 0 && j >= lo[i - 1] && j <= hi[i - 1]) {
-        const double prev = cost[at(i - 1, j)];
+      double c = cost[base + j];
+      unsigned char s = from_lower[base + j];
+      if (i > 0 && j <= prev_hi) {
+        const double prev = cost[prev_base + j];
         if (prev < inf) {
-          const double v = prev + triangle_area(lower[(i - 1) % m], z_lower, lower[i % m], z_lower, b_at(j), z_upper);
-          if (v < c) c = v, from_lower[at(i, j)] = 1;
+          const double v = prev + triangle_area(a[i - 1], z_lower, ai, z_lower, b[j], z_upper);
+          if (v < c) c = v, s = 1;
         }
       }
       if (j > lo[i]) {
-        const double prev = cost[at(i, j - 1)];
+        const double prev = cost[base + j - 1];
         if (prev < inf) {
-          const double v = prev + triangle_area(lower[i % m], z_lower, b_at(j), z_upper, b_at(j - 1), z_upper);
-          if (v < c) c = v, from_lower[at(i, j)] = 0;
+          const double v = prev + triangle_area(ai, z_lower, b[j], z_upper, b[j - 1], z_upper);
+          if (v < c) c = v, s = 0;
         }
       }
+      cost[base + j] = c;
+      from_lower[base + j] = s;
     }
   }
   // Walk back from (m, n).
