@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <limits>
 
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 
@@ -126,6 +127,19 @@ std::vector<std::pair<std::uint32_t, std::uint32_t>> near_pairs(const std::vecto
 }
 
 int orientation(const Point2& p, const Point2& q, const Point2& r) {
+  // Two equal points are collinear with any third: the common case of
+  // adjacent edges sharing a vertex, which no floating-point filter can
+  // certify and CGAL would settle with exact arithmetic.
+  if ((p.x == q.x && p.y == q.y) || (q.x == r.x && q.y == r.y) || (p.x == r.x && p.y == r.y)) return 0;
+  // Shewchuk's first-stage filter for orient2d ("Adaptive precision
+  // floating-point arithmetic and fast robust geometric predicates", 1997):
+  // the rounded determinant has the exact sign when it exceeds this bound.
+  // Tiny magnitudes (where underflow could void the bound) go to CGAL.
+  const double left = (p.x - r.x) * (q.y - r.y), right = (p.y - r.y) * (q.x - r.x);
+  const double det = left - right, sum = std::abs(left) + std::abs(right);
+  constexpr double eps = std::numeric_limits<double>::epsilon() / 2;
+  constexpr double bound = (3.0 + 16.0 * eps) * eps;
+  if (sum > 1e-280 && std::abs(det) > bound * sum) return det > 0 ? 1 : -1;
   const auto o = CGAL::orientation(Kernel::Point_2(p.x, p.y), Kernel::Point_2(q.x, q.y), Kernel::Point_2(r.x, r.y));
   return o == CGAL::LEFT_TURN ? 1 : o == CGAL::RIGHT_TURN ? -1 : 0;
 }
