@@ -36,3 +36,9 @@ lamina_add_executable(lamina-reconstruct
 if(LAMINA_SANITIZE MATCHES "undefined")
   set_source_files_properties(likeness.cpp PROPERTIES COMPILE_OPTIONS -fno-sanitize=vptr)
 endif()
+
+# The tube tiling's triangle areas are square roots of sums of squares,
+# never negative. Without errno and without CGAL's -frounding-math (this
+# file uses no CGAL and runs in the default rounding mode) the compiler
+# vectorises them; the values are the same, correctly rounded either way.
+set_source_files_properties(tile_tube.cpp PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-fno-rounding-math")

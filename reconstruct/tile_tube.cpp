@@ -89,28 +89,44 @@ double tile_tube(const std::vector<Point2>& lower, double z_lower, std::uint32_t
   from_lower.assign(offset[m + 1], 0);
   auto at = [&](std::size_t i, std::size_t j) { return offset[i] + (j - lo[i]); };
   cost[at(0, 0)] = 0;
+  // The triangle areas of a row are computed first, in loops without
+  // dependencies between cells (the compiler vectorises them); the DP pass
+  // then only adds and compares. The areas are the same numbers as
+  // computed inside the DP, so is the tiling.
+  thread_local std::vector<double> down, side;
   for (std::size_t i = 0; i <= m; ++i) {
-    // Row i's cells and, for the step along the lower contour, row i - 1's
-    // (both indexed by j); lo[i - 1] <= lo[i] by construction.
-    // (Unsigned wrap-around keeps base + j in range.)
-    const std::size_t base = offset[i] - lo[i];
+    // Cells of row i and, for the step along the lower contour, of row
+    // i - 1, indexed by j: lo[i - 1] <= lo[i] by construction. (Unsigned
+    // wrap-around keeps base + j in range.)
+    const std::size_t first = lo[i], last = hi[i], width = last - first + 1;
+    const std::size_t base = offset[i] - first;
     const std::size_t prev_base = i > 0 ? offset[i - 1] - lo[i - 1] : 0;
-    const std::size_t prev_hi = i > 0 ? hi[i - 1] : 0;
-    const Point2& ai = a[i];
-    for (std::size_t j = lo[i]; j <= hi[i]; ++j) {
+    const std::size_t down_last = i > 0 ? std::min(last, hi[i - 1]) : 0;
+    down.resize(width);
+    side.resize(width);
+    const Point2 ai = a[i], ah = a[i > 0 ? i - 1 : 0];
+    const Point2* bj = b.data() + first;
+    double* const down_area = down.data();
+    double* const side_area = side.data();
+    const std::size_t down_width = i > 0 ? down_last + 1 - first : 0;
+    for (std::size_t k = 0; k < down_width; ++k)
+      down_area[k] = triangle_area(ah, z_lower, ai, z_lower, bj[k], z_upper);
+    for (std::size_t k = 1; k < width; ++k)
+      side_area[k] = triangle_area(ai, z_lower, bj[k], z_upper, bj[k - 1], z_upper);
+    for (std::size_t j = first; j <= last; ++j) {
       double c = cost[base + j];
       unsigned char s = from_lower[base + j];
-      if (i > 0 && j <= prev_hi) {
+      if (i > 0 && j <= down_last) {
         const double prev = cost[prev_base + j];
         if (prev < inf) {
-          const double v = prev + triangle_area(a[i - 1], z_lower, ai, z_lower, b[j], z_upper);
+          const double v = prev + down[j - first];
           if (v < c) c = v, s = 1;
         }
       }
-      if (j > lo[i]) {
+      if (j > first) {
         const double prev = cost[base + j - 1];
         if (prev < inf) {
-          const double v = prev + triangle_area(ai, z_lower, b[j], z_upper, b[j - 1], z_upper);
+          const double v = prev + side[j - first];
           if (v < c) c = v, s = 0;
         }
       }
