@@ -6,6 +6,7 @@
 #include "reconstruct/level.hpp"
 #include "reconstruct/mesh_check.hpp"
 #include "reconstruct/mesh_io.hpp"
+#include "reconstruct/report_json.hpp"
 
 namespace lamina::daemon {
 
@@ -22,27 +23,6 @@ reconstruct::MeshFormat to_reconstruct(protocol::MeshFormat format) {
     case protocol::MeshFormat::off: return reconstruct::MeshFormat::off;
   }
   return reconstruct::MeshFormat::ply;
-}
-
-json warning_json(const reconstruct::Warning& w) {
-  json j{{"kind", reconstruct::to_string(w.kind)}, {"z", w.z}, {"message", w.message},
-         {"action", reconstruct::to_string(w.action)}};
-  if (w.action != reconstruct::SuggestedAction::kNone) j["suggested_z"] = w.suggested_z;
-  return j;
-}
-
-json slab_json(const reconstruct::SlabReport& slab) {
-  json transitions = json::array();
-  for (const auto& t : slab.transitions)
-    transitions.push_back({{"kind", reconstruct::to_string(t.kind)},
-                           {"lower_contours", t.lower_contours},
-                           {"upper_contours", t.upper_contours},
-                           {"ambiguous", t.ambiguous},
-                           {"iou", t.iou}});
-  json warnings = json::array();
-  for (const auto& w : slab.warnings) warnings.push_back(warning_json(w));
-  return {{"lower_z", slab.lower_z}, {"upper_z", slab.upper_z},   {"transitions", transitions},
-          {"ambiguous", slab.ambiguous}, {"warnings", warnings}, {"triangles", slab.triangles}};
 }
 
 /// The cleaned, oriented contours of a level with the forest, as the API
@@ -74,52 +54,6 @@ json contours_json(const reconstruct::RawLevel& raw) {
 }
 
 }  // namespace
-
-json skin_report_json(const reconstruct::SkinReport& report, const reconstruct::MeshCheck* check) {
-  json slabs = json::array();
-  json ambiguous = json::array();
-  for (std::size_t i = 0; i < report.slabs.size(); ++i) {
-    slabs.push_back(slab_json(report.slabs[i]));
-    if (report.slabs[i].ambiguous) ambiguous.push_back(i);
-  }
-  json levels = json::array();
-  for (const auto& level : report.levels) {
-    json warnings = json::array();
-    for (const auto& w : level.warnings) warnings.push_back(warning_json(w));
-    levels.push_back({{"z", level.z},
-                      {"contours", level.contours},
-                      {"points", level.points},
-                      {"outer_walls", level.outer_walls},
-                      {"holes", level.holes},
-                      {"max_depth", level.max_depth},
-                      {"material_area_mm2", level.material_area_mm2},
-                      {"repairs", level.repairs.total()},
-                      {"warnings", warnings}});
-  }
-  json j{{"levels", levels},
-         {"slabs", slabs},
-         {"ambiguous_slabs", ambiguous},
-         {"finished", report.finished},
-         {"implied_euler_characteristic", report.implied_euler_characteristic}};
-  if (check) {
-    j["topology"] = {{"components", check->components},
-                     {"genus", check->genus},
-                     {"euler_characteristic", check->euler_characteristic},
-                     {"closed", check->closed},
-                     {"manifold", check->manifold},
-                     {"oriented", check->oriented},
-                     {"outward", check->outward},
-                     {"self_intersections", check->self_intersections},
-                     {"boundary_loops", check->boundary_loops}};
-    j["area_mm2"] = check->area;
-    j["volume_mm3"] = check->volume;
-    j["vertices"] = check->vertices;
-    j["triangles"] = check->triangles;
-  } else {
-    j["topology"] = nullptr;  // checked once the skin is finished
-  }
-  return j;
-}
 
 ScanRecord::ScanRecord(std::shared_ptr<protocol::EventHub> hub) : hub_(std::move(hub)) {}
 
@@ -352,7 +286,7 @@ json ScanRecord::report() const {
     refinements = refinements_;
     status = status_;
   }
-  json j = skin_report_json(report, check ? &*check : nullptr);
+  json j = reconstruct::skin_report_json(report, check ? &*check : nullptr);
   j["scan_id"] = status.scan_id;
   j["state"] = protocol::to_string(status.state);
   j["hits"] = status.hits;

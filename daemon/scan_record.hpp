@@ -63,6 +63,9 @@ public:
   protocol::Result<protocol::EncodedMesh> encoded_mesh(protocol::MeshFormat format) const;
   nlohmann::json levels() const;
   protocol::Result<nlohmann::json> level(std::size_t index) const;
+  /// The reconstruction report (reconstruct/report_json.hpp, the form
+  /// lamina-reconstruct --report writes) plus the scan's fields: scan_id,
+  /// state, hits, refinements, mesh_revision, probing.
   nlohmann::json report() const;
 
 private:
@@ -88,10 +91,6 @@ private:
   std::optional<reconstruct::MeshCheck> check_;  ///< of the finished skin
   mutable std::map<protocol::MeshFormat, protocol::EncodedMesh> encoded_;  ///< for mesh_revision only
 };
-
-/// The skin report as the API and report.json show it, with the mesh's
-/// topology when `check` is given (the finished skin).
-nlohmann::json skin_report_json(const reconstruct::SkinReport& report, const reconstruct::MeshCheck* check);
 
 /// Writes DIR/mesh.ply and DIR/report.json from the record, each through a
 /// temporary file renamed into place, so a kill never leaves a partial

@@ -19,8 +19,10 @@ lamina_add_library(lamina_reconstruct
     cap.cpp
     branch.cpp
     skin.cpp
+    report_json.cpp
   DEPS
     spdlog::spdlog
+    nlohmann_json::nlohmann_json
   PRIVATE_DEPS
     lamina::cgal
 )

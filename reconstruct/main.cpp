@@ -20,6 +20,7 @@
 #include "reconstruct/contour_file.hpp"
 #include "reconstruct/mesh_check.hpp"
 #include "reconstruct/mesh_io.hpp"
+#include "reconstruct/report_json.hpp"
 #include "reconstruct/skin.hpp"
 
 namespace {
@@ -52,98 +53,22 @@ int fail(int status, const std::string& message) {
   return status;
 }
 
-nlohmann::json to_json(const rc::Warning& warning) {
-  nlohmann::json out = {{"kind", rc::to_string(warning.kind)}, {"z", warning.z}, {"message", warning.message}};
-  if (warning.action != rc::SuggestedAction::kNone) {
-    out["action"] = rc::to_string(warning.action);
-    out["suggested_z"] = warning.suggested_z;
-  }
-  return out;
-}
-
-nlohmann::json to_json(const std::vector<rc::Warning>& warnings) {
-  nlohmann::json out = nlohmann::json::array();
-  for (const auto& w : warnings) out.push_back(to_json(w));
-  return out;
-}
-
 struct Timings {
   double read_ms = 0, reconstruct_ms = 0, check_ms = 0, write_ms = 0, total_ms = 0;
 };
 
 nlohmann::json make_report(const Options& options, const rc::Reconstruction& result, const rc::MeshCheck& check,
                            const Timings& timings) {
-  const rc::SkinReport& skin = result.report;
-  nlohmann::json levels = nlohmann::json::array();
-  std::size_t points = 0;
-  for (const auto& level : skin.levels) {
-    points += level.points;
-    levels.push_back({{"z", level.z},
-                      {"source_line", level.source_line},
-                      {"contours", level.contours},
-                      {"points", level.points},
-                      {"outer_walls", level.outer_walls},
-                      {"holes", level.holes},
-                      {"max_depth", level.max_depth},
-                      {"material_area_mm2", level.material_area_mm2},
-                      {"repairs",
-                       {{"duplicates", level.repairs.duplicates},
-                        {"collinear", level.repairs.collinear},
-                        {"spikes", level.repairs.spikes}}},
-                      {"warnings", to_json(level.warnings)}});
-  }
-  nlohmann::json slabs = nlohmann::json::array();
-  nlohmann::json ambiguous = nlohmann::json::array();
-  for (std::size_t i = 0; i < skin.slabs.size(); ++i) {
-    const rc::SlabReport& slab = skin.slabs[i];
-    nlohmann::json transitions = nlohmann::json::array();
-    for (const auto& t : slab.transitions)
-      transitions.push_back({{"kind", rc::to_string(t.kind)},
-                             {"lower_contours", t.lower_contours},
-                             {"upper_contours", t.upper_contours},
-                             {"ambiguous", t.ambiguous},
-                             {"iou", t.iou}});
-    slabs.push_back({{"index", i},
-                     {"lower_z", slab.lower_z},
-                     {"upper_z", slab.upper_z},
-                     {"transitions", transitions},
-                     {"ambiguous", slab.ambiguous},
-                     {"triangles", slab.triangles},
-                     {"warnings", to_json(slab.warnings)}});
-    if (slab.ambiguous) ambiguous.push_back({{"index", i}, {"lower_z", slab.lower_z}, {"upper_z", slab.upper_z}});
-  }
-  return {
-      {"tool", std::string("lamina-reconstruct ") + lamina::k_version},
-      {"input", options.input},
-      {"output", options.output},
-      {"levels", levels},
-      {"slabs", slabs},
-      {"ambiguous_slabs", ambiguous},
-      {"points", points},
-      {"mesh", {{"vertices", check.vertices}, {"triangles", check.triangles}, {"edges", check.edges}}},
-      {"topology",
-       {{"components", check.components},
-        {"genus", check.genus},
-        {"euler_characteristic", check.euler_characteristic},
-        {"implied_euler_characteristic", skin.implied_euler_characteristic},
-        {"closed", check.closed},
-        {"manifold", check.manifold},
-        {"oriented", check.oriented},
-        {"outward", check.outward},
-        {"boundary_edges", check.boundary_edges},
-        {"non_manifold_edges", check.non_manifold_edges},
-        {"non_manifold_vertices", check.non_manifold_vertices},
-        {"degenerate_triangles", check.degenerate_triangles},
-        {"self_intersections", check.self_intersections}}},
-      {"area_mm2", check.area},
-      {"volume_mm3", check.volume},
-      {"timings_ms",
-       {{"read", timings.read_ms},
-        {"reconstruct", timings.reconstruct_ms},
-        {"check", timings.check_ms},
-        {"write", timings.write_ms},
-        {"total", timings.total_ms}}},
-  };
+  nlohmann::json report = rc::skin_report_json(result.report, &check);
+  report["tool"] = std::string("lamina-reconstruct ") + lamina::k_version;
+  report["input"] = options.input;
+  report["output"] = options.output;
+  report["timings_ms"] = {{"read", timings.read_ms},
+                          {"reconstruct", timings.reconstruct_ms},
+                          {"check", timings.check_ms},
+                          {"write", timings.write_ms},
+                          {"total", timings.total_ms}};
+  return report;
 }
 
 /// "IN:LINE: message" for a reconstruction error, with the most precise line known.

@@ -345,8 +345,26 @@ TEST_F(ScanSessionTest, WritesTheResultsBeforeTheJournalSaysTheScanIsFinished) {
   const std::string mesh = file_bytes(out / "mesh.ply");
   ASSERT_FALSE(mesh.empty());
   EXPECT_EQ(file_bytes(dir / "mesh.ply"), mesh);
-  EXPECT_FALSE(file_bytes(out / "report.json").empty());
   EXPECT_FALSE(std::filesystem::exists(out / "mesh.tmp.ply"));
+  // report.json: the reconstruction report in lamina-reconstruct's form
+  // (reconstruct/report_json.hpp) with the scan's fields around it.
+  const auto report = nlohmann::json::parse(file_bytes(out / "report.json"));
+  EXPECT_EQ(report["state"], "done");
+  EXPECT_GT(report["hits"].get<int>(), 0);
+  ASSERT_FALSE(report["levels"].empty());
+  for (const auto& level : report["levels"]) {
+    EXPECT_TRUE(level["repairs"].is_number_unsigned()) << level.dump();
+    EXPECT_TRUE(level["repair_details"].is_object() && level["repair_details"].contains("spikes")) << level.dump();
+  }
+  ASSERT_FALSE(report["slabs"].empty());
+  for (std::size_t i = 0; i < report["slabs"].size(); ++i) EXPECT_EQ(report["slabs"][i]["index"].get<std::size_t>(), i);
+  ASSERT_TRUE(report["ambiguous_slabs"].is_array());
+  for (const auto& slab : report["ambiguous_slabs"]) {
+    ASSERT_TRUE(slab.is_object()) << slab.dump();
+    EXPECT_TRUE(report["slabs"].at(slab["index"].get<std::size_t>())["ambiguous"].get<bool>());
+  }
+  EXPECT_TRUE(report["topology"]["closed"].get<bool>());
+  EXPECT_EQ(report["mesh"]["triangles"], report["triangles"]);
 
   // A kill while the ScanEnd record was being written: its torn tail is
   // dropped on restart, and the results are gone too (say the operator

@@ -17,7 +17,8 @@ lamina_add_test_binary(reconstruct
     branch_test.cpp
     skin_test.cpp
     degenerate_test.cpp
-  DEPS lamina_reconstruct
+    report_json_test.cpp
+  DEPS lamina_reconstruct nlohmann_json::nlohmann_json
   # The geometry is synchronous code: no handler outlives the frame that
   # made it. CGAL's exact number types keep big stack frames, and ASan's
   # fake stacks for detect_stack_use_after_return made these cases 4.5 times

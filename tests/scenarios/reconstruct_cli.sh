@@ -47,6 +47,12 @@ assert t["self_intersections"] == 0, t
 assert len(r["levels"]) == 5 and len(r["slabs"]) == 4, (len(r["levels"]), len(r["slabs"]))
 assert all(s["transitions"] and s["transitions"][0]["kind"] for s in r["slabs"]), r["slabs"]
 assert r["ambiguous_slabs"] == [], r["ambiguous_slabs"]
+# The form laminad's report.json shares (reconstruct/report_json.hpp).
+for i, s in enumerate(r["slabs"]):
+    assert s["index"] == i and not s["ambiguous"], s
+for l in r["levels"]:
+    assert isinstance(l["repairs"], int) and l["repairs"] == sum(l["repair_details"].values()), l
+assert r["finished"] and r["triangles"] == r["mesh"]["triangles"] > 0, r
 import math
 v = math.pi * 20 * 20 * 40
 assert 0.97 * v < r["volume_mm3"] <= v * 1.0001, (r["volume_mm3"], v)
