@@ -13,8 +13,8 @@
 // same holds at q for the lower contour. A rung that goes the wrong way by
 // more than `tolerance_mm` and by more than half its own length folds.
 //
-// Cost: O((m + n) log(m + n)) for the containment of every point (a sweep
-// over the edges of the other contour) plus O(triangles).
+// Cost: O(m + n) for the containment of every point (strips of the other
+// contour's edges) plus O(triangles).
 
 #include <cstddef>
 #include <cstdint>
@@ -39,7 +39,8 @@ TubeFold find_tube_folds(const std::vector<Point2>& lower, std::uint32_t lower_b
                          double tolerance_mm);
 
 /// Even-odd containment of each point in `polygon` (points on the boundary
-/// go either way), by a sweep in y: O((points + edges) log + crossings).
+/// go either way), through horizontal strips of its edges: O(points + edges)
+/// for a contour whose edges are short against its height.
 std::vector<bool> points_in_polygon(const std::vector<Point2>& points, const std::vector<Point2>& polygon);
 
 }  // namespace lamina::reconstruct
