@@ -1,6 +1,7 @@
 #include "daemon/journal.hpp"
 
 #include <bit>
+#include <cassert>
 #include <cerrno>
 #include <cstring>
 #include <fstream>
@@ -20,26 +21,41 @@ namespace journal {
 
 namespace {
 
+/// Writes little-endian fields into room the caller has sized (payload_size):
+/// one resize per record instead of a push_back per byte.
 class Writer {
 public:
-  explicit Writer(std::vector<std::uint8_t>& out) : out_(out) {}
-  void u8(std::uint8_t v) { out_.push_back(v); }
+  explicit Writer(std::uint8_t* at) : at_(at) {}
+  void u8(std::uint8_t v) { *at_++ = v; }
   void u32(std::uint32_t v) {
-    for (int i = 0; i < 4; ++i) out_.push_back(static_cast<std::uint8_t>(v >> (8 * i)));
+    for (int i = 0; i < 4; ++i) *at_++ = static_cast<std::uint8_t>(v >> (8 * i));
   }
   void u64(std::uint64_t v) {
-    for (int i = 0; i < 8; ++i) out_.push_back(static_cast<std::uint8_t>(v >> (8 * i)));
+    for (int i = 0; i < 8; ++i) *at_++ = static_cast<std::uint8_t>(v >> (8 * i));
   }
   void f64(double v) { u64(std::bit_cast<std::uint64_t>(v)); }
   void vec(const drivers::Vec3& v) { f64(v.x), f64(v.y), f64(v.z); }
   void str(const std::string& s) {
     u32(static_cast<std::uint32_t>(s.size()));
-    out_.insert(out_.end(), s.begin(), s.end());
+    if (!s.empty()) std::memcpy(at_, s.data(), s.size());
+    at_ += s.size();
   }
+  const std::uint8_t* at() const noexcept { return at_; }
 
 private:
-  std::vector<std::uint8_t>& out_;
+  std::uint8_t* at_;
 };
+
+/// Bytes encode_payload writes for the record (after the type byte).
+std::size_t str_size(const std::string& s) { return 4 + s.size(); }
+std::size_t payload_size(const ScanStart& r) { return str_size(r.scan_id) + str_size(r.plan) + 4 + 8 * r.levels.size(); }
+std::size_t payload_size(const LevelStart&) { return 4 + 8; }
+std::size_t payload_size(const Hit&) { return 4 + 4 + 6 * 8; }
+std::size_t payload_size(const LevelEnd&) { return 4 + 4; }
+std::size_t payload_size(const Refinement& r) { return 4 + 8 + 3 * 4 + str_size(r.reason); }
+std::size_t payload_size(const Fault& r) { return 4 + str_size(r.reason); }
+std::size_t payload_size(const Resume&) { return 4; }
+std::size_t payload_size(const ScanEnd& r) { return 1 + str_size(r.detail); }
 
 /// Reads a payload; any overrun sets failed() and yields zeros.
 class Reader {
@@ -170,15 +186,19 @@ std::uint32_t load_u32(const std::uint8_t* p) {
 
 void encode(const Record& record, std::vector<std::uint8_t>& out) {
   const std::size_t start = out.size();
-  out.resize(start + k_header_bytes);
-  Writer w(out);
+  const std::size_t payload = std::visit([](const auto& r) { return payload_size(r); }, record);
+  const auto length = static_cast<std::uint32_t>(1 + payload);
+  out.resize(start + k_header_bytes + length);
+  std::uint8_t* const frame = out.data() + start;
+  Writer w(frame);
+  w.u32(length);
+  w.u32(0);  // the CRC, below
   w.u8(static_cast<std::uint8_t>(record.index() + 1));
   std::visit([&](const auto& r) { encode_payload(w, r); }, record);
-  const auto length = static_cast<std::uint32_t>(out.size() - start - k_header_bytes);
-  for (int i = 0; i < 4; ++i) out[start + i] = static_cast<std::uint8_t>(length >> (8 * i));
-  std::uint32_t crc = crc32(&out[start], 4);
-  crc = crc32(&out[start + k_header_bytes], length, crc);
-  for (int i = 0; i < 4; ++i) out[start + 4 + i] = static_cast<std::uint8_t>(crc >> (8 * i));
+  assert(w.at() == frame + k_header_bytes + length);
+  std::uint32_t crc = crc32(frame, 4);
+  crc = crc32(frame + k_header_bytes, length, crc);
+  for (int i = 0; i < 4; ++i) frame[4 + i] = static_cast<std::uint8_t>(crc >> (8 * i));
 }
 
 ParseResult parse(const std::uint8_t* begin, const std::uint8_t* end, Record& out) {

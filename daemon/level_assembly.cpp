@@ -15,7 +15,12 @@ using reconstruct::Point2;
 
 namespace {
 
-double distance(const Point2& a, const Point2& b) { return std::hypot(a.x - b.x, a.y - b.y); }
+// sqrt, not std::hypot: coordinates are machine mm, far from overflow, and
+// hypot's scaling was a tenth of the assembly's time.
+double distance(const Point2& a, const Point2& b) {
+  const double dx = a.x - b.x, dy = a.y - b.y;
+  return std::sqrt(dx * dx + dy * dy);
+}
 
 double distance_to_segment(const Point2& p, const Point2& a, const Point2& b) {
   const double dx = b.x - a.x, dy = b.y - a.y;
@@ -206,7 +211,7 @@ AssembledLevel assemble_level(const std::vector<LevelHit>& hits, double z, const
         continue;
       }
       const Point2 d = frame.to_plane(hits[i].direction);
-      const double len = std::hypot(d.x, d.y);
+      const double len = std::sqrt(d.x * d.x + d.y * d.y);
       points.push_back(q);
       toward.push_back(len > 1e-9 && std::isfinite(len) ? Point2{d.x / len, d.y / len} : Point2{});
       grid.insert(static_cast<std::uint32_t>(points.size() - 1));

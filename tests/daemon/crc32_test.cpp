@@ -1,6 +1,8 @@
 #include "daemon/crc32.hpp"
 
+#include <cstdint>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -33,6 +35,25 @@ TEST(Crc32, DetectsEverySingleBitFlip) {
     EXPECT_NE(crc32(text.data(), text.size()), good) << "bit " << i;
     text[i / 8] ^= static_cast<char>(1 << (i % 8));
   }
+}
+
+// The eight-bytes-at-a-time path against the definition (bit by bit), at
+// every length and start offset around the 8-byte steps.
+TEST(Crc32, MatchesBitwiseDefinitionAtAnyLengthAndAlignment) {
+  auto bitwise = [](const unsigned char* p, std::size_t n) {
+    std::uint32_t c = 0xFFFFFFFFu;
+    for (std::size_t i = 0; i < n; ++i) {
+      c ^= p[i];
+      for (int bit = 0; bit < 8; ++bit) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+    }
+    return c ^ 0xFFFFFFFFu;
+  };
+  std::vector<unsigned char> data(300);
+  std::uint32_t state = 12345;
+  for (auto& b : data) b = static_cast<unsigned char>((state = state * 1103515245u + 12345u) >> 24);
+  for (std::size_t offset = 0; offset < 8; ++offset)
+    for (std::size_t n = 0; n + offset <= data.size(); n += (n < 40 ? 1 : 37))
+      EXPECT_EQ(crc32(data.data() + offset, n), bitwise(data.data() + offset, n)) << "offset " << offset << " length " << n;
 }
 
 }  // namespace
