@@ -1,5 +1,6 @@
 #include "daemon/scan_record.hpp"
 
+#include <algorithm>
 #include <fstream>
 #include <utility>
 
@@ -45,29 +46,21 @@ json slab_json(const reconstruct::SlabReport& slab) {
           {"ambiguous", slab.ambiguous}, {"warnings", warnings}, {"triangles", slab.triangles}};
 }
 
-/// The cleaned, oriented contours of a level with the forest, as the API
-/// shows them. Falls back to the raw polygons if the level does not prepare
-/// (it was accepted by the skin, so this is not expected).
-json contours_json(const reconstruct::RawLevel& raw) {
+/// The contours of a level as the API shows them: the skin's cleaned,
+/// oriented polygons (shared with the mesh snapshot, not copied) with their
+/// forest. Built when asked: a level's JSON is ~7 times its points' size.
+json contours_json(const reconstruct::LevelVertices& vertices, const std::vector<ScanRecord::ContourNode>& nodes) {
   json contours = json::array();
-  auto prepared = reconstruct::prepare_level(raw);
-  if (!prepared) {
-    for (const auto& c : raw.contours) {
-      json points = json::array();
-      for (const auto& p : c.points) points.push_back({p.x, p.y});
-      contours.push_back({{"points", points}});
-    }
-    return contours;
-  }
-  const auto& level = prepared.value();
-  for (std::size_t i = 0; i < level.contours.size(); ++i) {
+  for (std::size_t i = 0; i < nodes.size(); ++i) {
+    const std::size_t begin = vertices.base.at(i);
+    const std::size_t end = i + 1 < vertices.base.size() ? vertices.base[i + 1] : vertices.points.size();
     json points = json::array();
-    for (const auto& p : level.contours[i].points) points.push_back({p.x, p.y});
-    const auto& node = level.forest.nodes[i];
-    contours.push_back({{"points", points},
+    for (std::size_t k = begin; k < end; ++k) points.push_back({vertices.points[k].x, vertices.points[k].y});
+    const auto& node = nodes[i];
+    contours.push_back({{"points", std::move(points)},
                         {"depth", node.depth},
                         {"parent", node.parent},
-                        {"wall", node.kind == reconstruct::WallKind::kHole ? "hole" : "outer"},
+                        {"wall", node.hole ? "hole" : "outer"},
                         {"area_mm2", node.area}});
   }
   return contours;
@@ -131,7 +124,10 @@ void ScanRecord::begin_scan(const std::string& scan_id, int levels_planned) {
   status_.levels_planned = levels_planned;
   status_.mesh_revision = revision;
   levels_.clear();
-  skin_report_ = {};
+  level_reports_.clear();
+  slab_reports_.clear();
+  skin_finished_ = false;
+  implied_euler_ = 0;
   refinements_ = json::array();
   mesh_.reset();
   check_.reset();
@@ -178,28 +174,91 @@ void ScanRecord::set_hits(std::uint64_t count) {
   status_.hits = count;
 }
 
-void ScanRecord::snapshot_skin_locked(const reconstruct::Skin& skin) {
-  mesh_ = std::make_shared<const reconstruct::TriangleMesh>(skin.mesh());
-  skin_report_ = skin.report();
+void ScanRecord::install_locked(SkinSnapshot snapshot) {
+  mesh_ = std::move(snapshot.mesh);
+  if (snapshot.full) {
+    level_reports_.clear();
+    slab_reports_.clear();
+    for (auto& level : snapshot.full->levels) level_reports_.emplace(level.z, std::move(level));
+    for (auto& slab : snapshot.full->slabs) slab_reports_.emplace(slab.lower_z, std::move(slab));
+  }
+  if (snapshot.level) level_reports_.insert_or_assign(snapshot.level->z, std::move(*snapshot.level));
+  for (auto& [lower_z, slab] : snapshot.slabs) {
+    if (slab) slab_reports_.insert_or_assign(lower_z, std::move(*slab));
+    else slab_reports_.erase(lower_z);
+  }
+  skin_finished_ = snapshot.finished;
+  implied_euler_ = snapshot.implied_euler_characteristic;
   check_.reset();
   ++status_.mesh_revision;
-  encoded_.clear();
+  // encoded_ keeps the old revision's bytes: the next GET drops them on its
+  // io thread, so the scan thread never frees a mesh-sized buffer per level.
+}
+
+ScanRecord::SkinSnapshot ScanRecord::level_snapshot(const reconstruct::Skin& skin, double z) {
+  SkinSnapshot s;
+  s.mesh = std::make_shared<const reconstruct::SkinMeshSnapshot>(skin.mesh_snapshot());
+  if (const auto* level = skin.level_report(z)) s.level = *level;
+  // A level changes the slab that starts below it (new, or the one it
+  // split) and the one that starts at it.
+  const auto z_all = skin.level_z();
+  const auto at = std::lower_bound(z_all.begin(), z_all.end(), z);
+  std::vector<double> lowers{z};
+  if (at != z_all.begin()) lowers.push_back(*std::prev(at));
+  for (double lower : lowers) {
+    const auto* slab = skin.slab_report(lower);
+    s.slabs.emplace_back(lower, slab ? std::optional<reconstruct::SlabReport>(*slab) : std::nullopt);
+  }
+  s.finished = skin.finished();
+  s.implied_euler_characteristic = skin.implied_euler_characteristic();
+  return s;
+}
+
+ScanRecord::SkinSnapshot ScanRecord::full_snapshot(const reconstruct::Skin& skin) {
+  SkinSnapshot s;
+  s.mesh = std::make_shared<const reconstruct::SkinMeshSnapshot>(skin.mesh_snapshot());
+  s.full = skin.report();
+  s.finished = s.full->finished;
+  s.implied_euler_characteristic = s.full->implied_euler_characteristic;
+  return s;
+}
+
+reconstruct::SkinReport ScanRecord::skin_report_locked() const {
+  reconstruct::SkinReport report;
+  report.finished = skin_finished_;
+  report.implied_euler_characteristic = implied_euler_;
+  report.levels.reserve(level_reports_.size());
+  for (const auto& [z, level] : level_reports_) report.levels.push_back(level);
+  report.slabs.reserve(slab_reports_.size());
+  for (const auto& [z, slab] : slab_reports_) {
+    report.slabs.push_back(slab);
+    if (slab.ambiguous) ++report.ambiguous_slabs;
+  }
+  return report;
 }
 
 void ScanRecord::level_done(const reconstruct::RawLevel& level, const reconstruct::Skin& skin, bool refined) {
-  json contours = contours_json(level);  // outside the lock: prepares the level
+  auto snapshot = level_snapshot(skin, level.z);  // outside the lock
+  LevelEntry entry{level.z, refined, nullptr, {}};
+  for (const auto& piece : snapshot.mesh->levels)  // the skin's own cleaned contours
+    if (piece->z == level.z) entry.vertices = piece;
+  if (const auto* prepared = skin.level(level.z)) {
+    for (const auto& node : prepared->forest.nodes)
+      entry.contours.push_back({node.depth, node.parent, node.kind == reconstruct::WallKind::kHole, node.area});
+  }
   json done, slab_events = json::array(), mesh_event;
   {
     std::lock_guard lock(mutex_);
-    levels_[level.z] = LevelEntry{level.z, refined, contours};
+    levels_[level.z] = std::move(entry);
     status_.levels_done = static_cast<int>(levels_.size());
-    snapshot_skin_locked(skin);
+    install_locked(std::move(snapshot));
     std::size_t index = static_cast<std::size_t>(std::distance(levels_.begin(), levels_.find(level.z)));
     done = {{"level", index}, {"z", level.z}, {"contours", level.contours.size()}, {"hits", status_.hits},
             {"refined", refined}};
     // The slabs touching the new level: below and above it.
-    for (std::size_t i = 0; i < skin_report_.slabs.size(); ++i) {
-      const auto& slab = skin_report_.slabs[i];
+    std::size_t i = 0;
+    for (auto it = slab_reports_.begin(); it != slab_reports_.end(); ++it, ++i) {
+      const auto& slab = it->second;
       if (slab.lower_z != level.z && slab.upper_z != level.z) continue;
       json kinds = json::array();
       for (const auto& t : slab.transitions) kinds.push_back(reconstruct::to_string(t.kind));
@@ -207,7 +266,7 @@ void ScanRecord::level_done(const reconstruct::RawLevel& level, const reconstruc
           {{"lower", i}, {"upper", i + 1}, {"lower_z", slab.lower_z}, {"upper_z", slab.upper_z},
            {"transition", kinds}, {"ambiguous", slab.ambiguous}});
     }
-    mesh_event = {{"revision", status_.mesh_revision}, {"triangles", mesh_->triangles.size()}};
+    mesh_event = {{"revision", status_.mesh_revision}, {"triangles", mesh_->triangle_count()}};
   }
   hub_->publish(EventType::level_done, std::move(done));
   for (auto& e : slab_events) hub_->publish(EventType::slab, std::move(e));
@@ -216,16 +275,17 @@ void ScanRecord::level_done(const reconstruct::RawLevel& level, const reconstruc
 
 void ScanRecord::skin_finished(const reconstruct::Skin& skin) {
   json mesh_event;
+  auto snapshot = full_snapshot(skin);  // the caps are triangulated here, outside the lock
   {
     std::lock_guard lock(mutex_);
-    snapshot_skin_locked(skin);
+    install_locked(std::move(snapshot));
   }
   // The full check (self-intersections) runs once, on the session thread.
   auto check = reconstruct::check_mesh(*mesh());
   {
     std::lock_guard lock(mutex_);
     check_ = check;
-    mesh_event = {{"revision", status_.mesh_revision}, {"triangles", mesh_->triangles.size()}, {"closed", check.closed}};
+    mesh_event = {{"revision", status_.mesh_revision}, {"triangles", mesh_->triangle_count()}, {"closed", check.closed}};
   }
   hub_->publish(EventType::mesh, std::move(mesh_event));
 }
@@ -282,23 +342,39 @@ std::uint64_t ScanRecord::mesh_revision() const {
 }
 
 std::shared_ptr<const reconstruct::TriangleMesh> ScanRecord::mesh() const {
-  std::lock_guard lock(mutex_);
-  return mesh_;
+  std::shared_ptr<const reconstruct::SkinMeshSnapshot> snapshot;
+  {
+    std::lock_guard lock(mutex_);
+    snapshot = mesh_;
+  }
+  if (!snapshot) return nullptr;
+  return std::make_shared<const reconstruct::TriangleMesh>(reconstruct::assemble_mesh(*snapshot));  // outside the lock
 }
 
 protocol::Result<protocol::EncodedMesh> ScanRecord::encoded_mesh(protocol::MeshFormat format) const {
-  std::shared_ptr<const reconstruct::TriangleMesh> mesh;
+  std::shared_ptr<const reconstruct::SkinMeshSnapshot> mesh;
   std::uint64_t revision = 0;
+  std::map<protocol::MeshFormat, protocol::EncodedMesh> stale;
   {
     std::lock_guard lock(mutex_);
     if (!mesh_) return protocol::ServiceError{protocol::ServiceErrorKind::not_found, "no mesh yet: no level has been scanned"};
-    if (auto cached = encoded_.find(format); cached != encoded_.end()) return cached->second;
+    if (auto cached = encoded_.find(format); cached != encoded_.end() && cached->second.revision == status_.mesh_revision)
+      return cached->second;
+    for (auto it = encoded_.begin(); it != encoded_.end();) {  // older revisions: freed below, outside the lock
+      if (it->second.revision == status_.mesh_revision) {
+        ++it;
+      } else {
+        stale.insert(encoded_.extract(it++));
+      }
+    }
     mesh = mesh_;
     revision = status_.mesh_revision;
   }
-  // Encode outside the lock: readers of status are never held up by a big mesh.
-  protocol::EncodedMesh encoded{revision,
-                                std::make_shared<const std::string>(reconstruct::encode_mesh(*mesh, to_reconstruct(format)))};
+  stale.clear();
+  // Assemble and encode outside the lock: readers of status are never held
+  // up by a big mesh, nor the scan session publishing the next revision.
+  protocol::EncodedMesh encoded{revision, std::make_shared<const std::string>(reconstruct::encode_mesh(
+                                              reconstruct::assemble_mesh(*mesh), to_reconstruct(format)))};
   std::lock_guard lock(mutex_);
   if (status_.mesh_revision == revision) encoded_[format] = encoded;
   return encoded;
@@ -308,9 +384,10 @@ json ScanRecord::level_json_locked(std::size_t index) const {
   auto it = levels_.begin();
   std::advance(it, static_cast<std::ptrdiff_t>(index));
   const LevelEntry& entry = it->second;
-  json j{{"index", index}, {"z", entry.z}, {"refined", entry.refined}, {"contours", entry.contours}};
-  for (const auto& slab : skin_report_.slabs) {
-    if (slab.lower_z != entry.z) continue;
+  json j{{"index", index}, {"z", entry.z}, {"refined", entry.refined},
+         {"contours", entry.vertices ? contours_json(*entry.vertices, entry.contours) : json::array()}};
+  if (auto found = slab_reports_.find(entry.z); found != slab_reports_.end()) {
+    const auto& slab = found->second;
     json kinds = json::array();
     for (const auto& t : slab.transitions) kinds.push_back(reconstruct::to_string(t.kind));
     j["transition_above"] = {{"kinds", kinds}, {"ambiguous", slab.ambiguous}, {"upper_z", slab.upper_z}};
@@ -348,7 +425,7 @@ json ScanRecord::report() const {
     // simulator ran `time_scale` times more.
     probing = {{"probe_moves", probe_moves_}, {"touches", touches_}, {"elapsed_s", machine_time_s_}};
     check = check_;
-    report = skin_report_;
+    report = skin_report_locked();
     refinements = refinements_;
     status = status_;
   }

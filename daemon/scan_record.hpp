@@ -8,8 +8,9 @@
 //                                             ▲
 //                  DaemonService (protocol::ScanService) reads status, mesh, levels, report
 //
-// Meshes are snapshotted when a level lands (revision + 1) and encoded lazily,
-// once per (revision, format).
+// When a level lands the skin's mesh is snapshotted as shared pieces (revision
+// + 1; O(levels), not O(triangles)); it is assembled into one mesh and encoded
+// only when someone asks, once per (revision, format).
 
 #include <array>
 #include <cstdint>
@@ -59,20 +60,46 @@ public:
   // ---- read by the service (any thread)
   protocol::StatusSnapshot status() const;
   std::uint64_t mesh_revision() const;
+  /// The current revision assembled into one mesh (O(total): each call
+  /// assembles it), nullptr before the first level.
   std::shared_ptr<const reconstruct::TriangleMesh> mesh() const;
   protocol::Result<protocol::EncodedMesh> encoded_mesh(protocol::MeshFormat format) const;
   nlohmann::json levels() const;
   protocol::Result<nlohmann::json> level(std::size_t index) const;
   nlohmann::json report() const;
 
+  /// A contour's place in its level's forest, as GET /levels/{i} shows it.
+  struct ContourNode {
+    int depth = 0;
+    int parent = -1;
+    bool hole = false;
+    double area = 0;          ///< mm^2
+  };
+
 private:
   struct LevelEntry {
     double z = 0;
     bool refined = false;
-    nlohmann::json contours;  ///< cleaned, oriented contours with their forest
+    std::shared_ptr<const reconstruct::LevelVertices> vertices;  ///< the skin's cleaned, oriented contours
+    std::vector<ContourNode> contours;                           ///< one per contour of `vertices`
   };
   nlohmann::json level_json_locked(std::size_t index) const;
-  void snapshot_skin_locked(const reconstruct::Skin& skin);
+  /// What a new revision publishes, taken from the skin outside the lock:
+  /// after a level, only the reports that level changed (copying the whole
+  /// report per level grew with the skin); after finish, all of them.
+  struct SkinSnapshot {
+    std::shared_ptr<const reconstruct::SkinMeshSnapshot> mesh;
+    std::optional<reconstruct::SkinReport> full;
+    std::optional<reconstruct::LevelReport> level;
+    /// (lower z, its slab now, or nullopt when no slab starts there any more)
+    std::vector<std::pair<double, std::optional<reconstruct::SlabReport>>> slabs;
+    bool finished = false;
+    long implied_euler_characteristic = 0;
+  };
+  static SkinSnapshot level_snapshot(const reconstruct::Skin& skin, double z);
+  static SkinSnapshot full_snapshot(const reconstruct::Skin& skin);
+  void install_locked(SkinSnapshot snapshot);
+  reconstruct::SkinReport skin_report_locked() const;
 
   std::shared_ptr<protocol::EventHub> hub_;
   mutable std::mutex mutex_;
@@ -82,11 +109,14 @@ private:
   std::optional<double> remaining_machine_time_s_;
   std::optional<std::array<double, 3>> device_position_;
   std::map<double, LevelEntry> levels_;  ///< by z
-  reconstruct::SkinReport skin_report_;
+  std::map<double, reconstruct::LevelReport> level_reports_;  ///< the skin's, by z
+  std::map<double, reconstruct::SlabReport> slab_reports_;    ///< the skin's, by lower z
+  bool skin_finished_ = false;
+  long implied_euler_ = 0;
   nlohmann::json refinements_ = nlohmann::json::array();
-  std::shared_ptr<const reconstruct::TriangleMesh> mesh_;
+  std::shared_ptr<const reconstruct::SkinMeshSnapshot> mesh_;  ///< the current revision's pieces
   std::optional<reconstruct::MeshCheck> check_;  ///< of the finished skin
-  mutable std::map<protocol::MeshFormat, protocol::EncodedMesh> encoded_;  ///< for mesh_revision only
+  mutable std::map<protocol::MeshFormat, protocol::EncodedMesh> encoded_;  ///< by format; entries of older revisions wait for the next GET to free them
 };
 
 /// The skin report as the API and report.json show it, with the mesh's

@@ -58,6 +58,24 @@ struct ScanSession::Level {
   std::vector<journal::Hit> hits;
 };
 
+namespace {
+
+/// A level in the skin as later levels need it: where its hits touched
+/// (the walker's seeds for the level above). Not its journal records: a
+/// scan of 1,000 levels of 1,000 hits would hold 56 MB of them.
+struct DoneLevel {
+  std::vector<drivers::Vec3> hits;  ///< ball centres, machine mm
+};
+
+DoneLevel done_level(const std::vector<journal::Hit>& hits) {
+  DoneLevel done;
+  done.hits.reserve(hits.size());
+  for (const auto& hit : hits) done.hits.push_back(hit.position);
+  return done;
+}
+
+}  // namespace
+
 struct ScanSession::Run {
   std::string id;
   std::filesystem::path dir;
@@ -65,7 +83,7 @@ struct ScanSession::Run {
   PlaneFrame frame;                      ///< of the sweep normal
   std::unique_ptr<Journal> journal;
   reconstruct::Skin skin;
-  std::map<double, Level> done;          ///< levels in the skin, by z
+  std::map<double, DoneLevel> done;      ///< levels in the skin, by z
   std::uint32_t next_refined_id = 0;
   std::chrono::steady_clock::time_point started = std::chrono::steady_clock::now();
   std::unique_ptr<TraceStream> trace;    ///< arms: the operator's traces
@@ -388,7 +406,7 @@ bool ScanSession::scan_level(Run& run, Level& level) {
 bool ScanSession::walk_level(Run& run, Level& level, std::uint64_t finished_hits) {
   std::vector<drivers::Vec3> below;
   if (auto it = run.done.lower_bound(level.z); it != run.done.begin()) {
-    for (const auto& hit : std::prev(it)->second.hits) below.push_back(hit.position);
+    below = std::prev(it)->second.hits;
   }
   while (true) {
     auto walker = parts_.walker(level.z, below);
@@ -646,7 +664,7 @@ std::optional<std::string> ScanSession::resume_from_journal() {
         if (auto raw = parts_.assembler(level->second.z, level->second.hits, error)) {
           if (run->skin.add_level(*raw)) {
             replayed_hits += level->second.hits.size();
-            run->done[level->second.z] = level->second;
+            run->done[level->second.z] = done_level(level->second.hits);
             parts_.record->level_done(*raw, run->skin, level->second.refined);
           }
         }
@@ -691,7 +709,7 @@ void ScanSession::run_scan(Run& run) {
       parts_.record->warning("level z=" + std::to_string(level.z) + " refused by the skin: " + status.error->message);
       return false;
     }
-    run.done[level.z] = level;
+    run.done[level.z] = done_level(level.hits);
     parts_.record->level_done(*raw, run.skin, level.refined);
     return true;
   };

@@ -25,12 +25,14 @@ struct StoredLevel {
   Level level;
   std::vector<std::uint32_t> base;  ///< first vertex index of each contour
   std::uint32_t vertex_count = 0;
+  std::shared_ptr<const LevelVertices> vertices;  ///< the mesh's vertices of this level, shared by snapshots
   LevelReport report;
   long cap_euler = 0;               ///< Euler characteristic of its flat cap
 };
 
 struct StoredSlab {
-  SlabMesh mesh;
+  SlabMesh mesh;                    ///< while the slab is built; then moved into `shared`
+  std::shared_ptr<const SlabMesh> shared;  ///< the stored slab's triangles, shared by snapshots
   SlabReport report;
   long euler_change = 0;
 };
@@ -45,10 +47,15 @@ StoredLevel store_level(Level level) {
   StoredLevel s;
   s.level = std::move(level);
   const Level& l = s.level;
+  auto vertices = std::make_shared<LevelVertices>();
+  vertices->z = l.z;
   for (const Contour& c : l.contours) {
     s.base.push_back(s.vertex_count);
     s.vertex_count += static_cast<std::uint32_t>(c.points.size());
+    vertices->points.insert(vertices->points.end(), c.points.begin(), c.points.end());
   }
+  vertices->base = s.base;
+  s.vertices = std::move(vertices);
   LevelReport& r = s.report;
   r.z = l.z;
   r.source_line = l.source_line;
@@ -253,6 +260,8 @@ struct Skin::Impl {
                          std::string("the slab next to this level could not be built (") + exception.what() +
                              "); shift the level slightly")};
     }
+    for (auto* slab : {&lower_slab, &upper_slab})
+      if (*slab) (*slab)->shared = std::make_shared<const SlabMesh>(std::move((*slab)->mesh));
     if (has_below) {
       const double below_z = std::prev(above)->first;
       log_slab(*lower_slab);
@@ -300,24 +309,35 @@ std::vector<double> Skin::level_z() const {
   return z;
 }
 
-TriangleMesh Skin::mesh() const {
+std::size_t SkinMeshSnapshot::vertex_count() const {
+  std::size_t n = 0;
+  for (const auto& level : levels) n += level->points.size();
+  for (const auto& slab : slabs) n += slab.mesh->vertices.size();
+  return n;
+}
+
+std::size_t SkinMeshSnapshot::triangle_count() const {
+  std::size_t n = 0;
+  for (const auto& slab : slabs) n += slab.mesh->triangles.size();
+  for (const auto& cap : caps) n += cap.triangles.size();
+  return n;
+}
+
+TriangleMesh assemble_mesh(const SkinMeshSnapshot& snapshot) {
   TriangleMesh mesh;
-  std::map<double, std::uint32_t> offset;
-  std::size_t total = 0;
-  for (const auto& [z, level] : impl_->levels) total += level.vertex_count;
-  for (const auto& [z, slab] : impl_->slabs) total += slab.mesh.vertices.size();
-  mesh.vertices.reserve(total);
-  for (const auto& [z, level] : impl_->levels) {
-    offset[z] = static_cast<std::uint32_t>(mesh.vertices.size());
-    for (const Contour& c : level.level.contours)
-      for (const Point2& p : c.points) mesh.vertices.push_back({p.x, p.y, z});
+  mesh.vertices.reserve(snapshot.vertex_count());
+  mesh.triangles.reserve(snapshot.triangle_count());
+  std::vector<std::uint32_t> offset;
+  offset.reserve(snapshot.levels.size());
+  for (const auto& level : snapshot.levels) {
+    offset.push_back(static_cast<std::uint32_t>(mesh.vertices.size()));
+    for (const Point2& p : level->points) mesh.vertices.push_back({p.x, p.y, level->z});
   }
-  for (auto it = impl_->slabs.begin(); it != impl_->slabs.end(); ++it) {
-    const StoredSlab& slab = it->second;
-    const std::uint32_t lower = offset.at(slab.report.lower_z), upper = offset.at(slab.report.upper_z);
+  for (const auto& slab : snapshot.slabs) {
+    const std::uint32_t lower = offset.at(slab.lower), upper = offset.at(slab.upper);
     const std::uint32_t own = static_cast<std::uint32_t>(mesh.vertices.size());
-    mesh.vertices.insert(mesh.vertices.end(), slab.mesh.vertices.begin(), slab.mesh.vertices.end());
-    for (const auto& t : slab.mesh.triangles) {
+    mesh.vertices.insert(mesh.vertices.end(), slab.mesh->vertices.begin(), slab.mesh->vertices.end());
+    for (const auto& t : slab.mesh->triangles) {
       std::array<std::uint32_t, 3> resolved{};
       for (int k = 0; k < 3; ++k) {
         const VertexRef r = t[static_cast<std::size_t>(k)];
@@ -327,6 +347,30 @@ TriangleMesh Skin::mesh() const {
       mesh.triangles.push_back(resolved);
     }
   }
+  for (const auto& cap : snapshot.caps) {
+    const std::uint32_t base = offset.at(cap.level);
+    for (const auto& t : cap.triangles) mesh.triangles.push_back({base + t[0], base + t[1], base + t[2]});
+  }
+  return mesh;
+}
+
+TriangleMesh Skin::mesh() const { return assemble_mesh(mesh_snapshot()); }
+
+SkinMeshSnapshot Skin::mesh_snapshot() const {
+  SkinMeshSnapshot snapshot;
+  std::vector<double> level_z;  // increasing: a level's index is found by bisection
+  level_z.reserve(impl_->levels.size());
+  snapshot.levels.reserve(impl_->levels.size());
+  for (const auto& [z, level] : impl_->levels) {
+    level_z.push_back(z);
+    snapshot.levels.push_back(level.vertices);
+  }
+  auto index = [&](double z) {
+    return static_cast<std::size_t>(std::lower_bound(level_z.begin(), level_z.end(), z) - level_z.begin());
+  };
+  snapshot.slabs.reserve(impl_->slabs.size());
+  for (const auto& [z, slab] : impl_->slabs)
+    snapshot.slabs.push_back({index(slab.report.lower_z), index(slab.report.upper_z), slab.shared});
   if (impl_->finished && impl_->levels.size() >= 2) {
     // Flat caps on the two end levels, facing down at the bottom and up at the top.
     auto cap = [&](const StoredLevel& level, bool facing_up) {
@@ -339,31 +383,38 @@ TriangleMesh Skin::mesh() const {
         input.loops.push_back(std::move(loop));
       }
       const CapOutput out = triangulate_regions(input);
-      const std::uint32_t base = offset.at(level.level.z);
+      SkinMeshSnapshot::Cap piece;
+      piece.level = index(level.level.z);
+      piece.triangles.reserve(out.triangles[1].size());
       for (const auto& t : out.triangles[1]) {
-        if (facing_up) mesh.triangles.push_back({base + t[0], base + t[1], base + t[2]});
-        else mesh.triangles.push_back({base + t[0], base + t[2], base + t[1]});
+        if (facing_up) piece.triangles.push_back({t[0], t[1], t[2]});
+        else piece.triangles.push_back({t[0], t[2], t[1]});
       }
+      snapshot.caps.push_back(std::move(piece));
     };
     cap(impl_->levels.begin()->second, false);
     cap(impl_->levels.rbegin()->second, true);
   }
-  return mesh;
+  return snapshot;
 }
 
 SkinReport Skin::report() const {
   SkinReport report;
   report.finished = impl_->finished;
   for (const auto& [z, level] : impl_->levels) report.levels.push_back(level.report);
-  long euler = 0;
   for (const auto& [z, slab] : impl_->slabs) {
     report.slabs.push_back(slab.report);
-    euler += slab.euler_change;
     if (slab.report.ambiguous) ++report.ambiguous_slabs;
   }
-  if (!impl_->levels.empty()) euler += impl_->levels.begin()->second.cap_euler + impl_->levels.rbegin()->second.cap_euler;
-  report.implied_euler_characteristic = euler;
+  report.implied_euler_characteristic = implied_euler_characteristic();
   return report;
+}
+
+long Skin::implied_euler_characteristic() const {
+  long euler = 0;
+  for (const auto& [z, slab] : impl_->slabs) euler += slab.euler_change;
+  if (!impl_->levels.empty()) euler += impl_->levels.begin()->second.cap_euler + impl_->levels.rbegin()->second.cap_euler;
+  return euler;
 }
 
 const SlabReport* Skin::slab_report(double lower_z) const {
@@ -374,6 +425,11 @@ const SlabReport* Skin::slab_report(double lower_z) const {
 const LevelReport* Skin::level_report(double z) const {
   auto it = impl_->levels.find(z);
   return it == impl_->levels.end() ? nullptr : &it->second.report;
+}
+
+const Level* Skin::level(double z) const {
+  auto it = impl_->levels.find(z);
+  return it == impl_->levels.end() ? nullptr : &it->second.level;
 }
 
 Result<Reconstruction> reconstruct(const ContourSet& contours, const SkinOptions& options,

@@ -14,7 +14,9 @@
 //
 // Cost: add_level and insert_level touch only the new level and the one or
 // two slabs next to it (triangles are stored per slab); mesh() assembles
-// everything and is O(total size).
+// everything and is O(total size). mesh_snapshot() shares the stored pieces
+// instead of copying them: O(levels) pointer copies, for a publisher that
+// takes a revision after every level and assembles it only when asked.
 
 #include <cstddef>
 #include <memory>
@@ -24,6 +26,7 @@
 #include "reconstruct/error.hpp"
 #include "reconstruct/level.hpp"
 #include "reconstruct/mesh.hpp"
+#include "reconstruct/slab_mesh.hpp"
 #include "reconstruct/transition.hpp"
 #include "reconstruct/warning.hpp"
 
@@ -66,6 +69,37 @@ struct SkinReport {
   std::size_t ambiguous_slabs = 0;
 };
 
+/// One level's vertices as the skin's mesh numbers them: the points of its
+/// cleaned, oriented contours, contour after contour.
+struct LevelVertices {
+  double z = 0;
+  std::vector<Point2> points;
+  std::vector<std::uint32_t> base;   ///< first index in points of each contour
+};
+
+/// The skin's mesh at one moment as shared, immutable pieces. The skin never
+/// changes a piece it has handed out (a new level replaces the slab it
+/// splits), so a snapshot stays valid while the skin grows.
+struct SkinMeshSnapshot {
+  struct Slab {
+    std::size_t lower = 0, upper = 0;             ///< indices into levels
+    std::shared_ptr<const SlabMesh> mesh;
+  };
+  struct Cap {
+    std::size_t level = 0;                        ///< index into levels
+    std::vector<std::array<std::uint32_t, 3>> triangles;  ///< into that level's points, outward
+  };
+  std::vector<std::shared_ptr<const LevelVertices>> levels;  ///< by increasing z
+  std::vector<Slab> slabs;                                   ///< by increasing z
+  std::vector<Cap> caps;                                     ///< the two end caps once finished
+  std::size_t vertex_count() const;
+  std::size_t triangle_count() const;
+};
+
+/// The snapshot as one mesh: the same vertices and triangles, in the same
+/// order, as Skin::mesh() gave when the snapshot was taken. O(total).
+TriangleMesh assemble_mesh(const SkinMeshSnapshot& snapshot);
+
 class Skin {
  public:
   explicit Skin(SkinOptions options = {}, std::shared_ptr<spdlog::logger> logger = nullptr);
@@ -90,10 +124,17 @@ class Skin {
   std::vector<double> level_z() const;          ///< increasing
   /// The skin as one mesh: open at both end levels until finish(). O(total).
   TriangleMesh mesh() const;
+  /// The pieces mesh() assembles, shared: O(levels), plus the two caps'
+  /// triangulation once finished.
+  SkinMeshSnapshot mesh_snapshot() const;
   SkinReport report() const;
+  /// report().implied_euler_characteristic without copying the report. O(slabs).
+  long implied_euler_characteristic() const;
   /// Report of the slab whose lower level is `lower_z`, nullptr if none. O(log n).
   const SlabReport* slab_report(double lower_z) const;
   const LevelReport* level_report(double z) const;
+  /// The cleaned, oriented level at `z` with its forest, nullptr if none. O(log n).
+  const Level* level(double z) const;
 
  private:
   struct Impl;

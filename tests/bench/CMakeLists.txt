@@ -19,3 +19,4 @@ target_compile_definitions(bench_sim PRIVATE LAMINA_CGAL_MESHES="${LAMINA_CGAL_M
 lamina_add_bench(grbl SOURCES grbl_bench.cpp DEPS lamina_drivers lamina_sim)
 lamina_add_bench(protocol SOURCES protocol_bench.cpp ../protocol/fake_scan_service.cpp DEPS lamina_protocol)
 lamina_add_bench(daemon SOURCES daemon_bench.cpp DEPS lamina_daemon)
+lamina_add_bench(scan_pipeline SOURCES scan_pipeline_bench.cpp DEPS lamina_daemon)

@@ -8,6 +8,7 @@ lamina_add_test_binary(daemon
     logging_test.cpp
     plane_frame_test.cpp
     planner_test.cpp
+    scan_record_test.cpp
     scan_session_test.cpp
     scan_settings_test.cpp
     stylus_compensation_test.cpp

@@ -111,6 +111,44 @@ TEST(Skin, InsertLevelReplacesOneSlabByTwo) {
   EXPECT_EQ(s.error->code, ErrorCode::kNotBetweenLevels);
 }
 
+// A snapshot is what a publisher hands to readers while the skin goes on
+// growing: adding, inserting and finishing afterwards must not change it, and
+// assembled it is the mesh the skin had when it was taken.
+TEST(Skin, MeshSnapshotStaysAsTakenWhileTheSkinGrows) {
+  const test::Shape& torus = shape("torus_lying");
+  const ContourSet coarse = test::slice(torus, 4.0);
+  ASSERT_GE(coarse.levels.size(), 6u);
+  Skin skin;
+  for (std::size_t i = 0; i + 1 < coarse.levels.size(); ++i) ASSERT_TRUE(skin.add_level(coarse.levels[i]).ok());
+  const SkinMeshSnapshot snapshot = skin.mesh_snapshot();
+  const TriangleMesh before = skin.mesh();
+  ASSERT_FALSE(before.triangles.empty());
+  EXPECT_EQ(snapshot.triangle_count(), before.triangles.size());
+  EXPECT_EQ(snapshot.vertex_count(), before.vertices.size());
+
+  const auto z = skin.level_z();
+  const double mid = 0.5 * (z[2] + z[3]);
+  ASSERT_TRUE(skin.insert_level(test::section(torus.f, mid, torus.x0, torus.y0, torus.x1, torus.y1, 0.5)).ok());
+  ASSERT_TRUE(skin.add_level(coarse.levels.back()).ok());
+  ASSERT_TRUE(skin.finish().ok());
+
+  const TriangleMesh again = assemble_mesh(snapshot);
+  EXPECT_EQ(again.triangles, before.triangles);
+  ASSERT_EQ(again.vertices.size(), before.vertices.size());
+  for (std::size_t i = 0; i < before.vertices.size(); ++i) {
+    EXPECT_EQ(again.vertices[i].x, before.vertices[i].x);
+    EXPECT_EQ(again.vertices[i].y, before.vertices[i].y);
+    EXPECT_EQ(again.vertices[i].z, before.vertices[i].z);
+  }
+  // And a snapshot of the finished skin is its closed mesh, caps included.
+  const SkinMeshSnapshot finished = skin.mesh_snapshot();
+  EXPECT_EQ(finished.caps.size(), 2u);
+  const MeshCheck check = check_mesh(assemble_mesh(finished));
+  EXPECT_TRUE(check.closed);
+  EXPECT_EQ(check.genus, 1);
+  EXPECT_EQ(canonical(assemble_mesh(finished)), canonical(skin.mesh()));
+}
+
 TEST(Skin, BadInputLeavesTheSkinUnchanged) {
   Skin skin;
   ASSERT_TRUE(skin.add_level(raw_level(0, {circle(0, 0, 10, 40)})).ok());
