@@ -1,5 +1,6 @@
 #include "daemon/journal.hpp"
 
+#include <algorithm>
 #include <bit>
 #include <cassert>
 #include <cerrno>
@@ -9,6 +10,7 @@
 #include <type_traits>
 
 #include <fcntl.h>
+#include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -235,6 +237,11 @@ Scan scan(const std::uint8_t* data, std::size_t size) {
     Record record;
     const ParseResult r = parse(data + at, data + size, record);
     if (r.status != ParseResult::Status::complete) {
+      if (std::all_of(data + at, data + size, [](std::uint8_t b) { return b == 0; })) {
+        result.reserved_bytes = size - at;  // the writer's reserve: no record starts with a zero length
+        result.valid_bytes = at;
+        return result;
+      }
       result.tail_reason = r.reason;
       break;
     }
@@ -293,18 +300,61 @@ void sync_directory(const std::filesystem::path& file) {
 
 Journal::Journal(int fd, std::filesystem::path path, std::uint64_t bytes, std::shared_ptr<spdlog::logger> log,
                  FlushPolicy policy)
-    : fd_(fd), path_(std::move(path)), bytes_(bytes), log_(std::move(log)), policy_(std::move(policy)) {
+    : fd_(fd), path_(std::move(path)), bytes_(bytes), reserved_(bytes), log_(std::move(log)), policy_(std::move(policy)) {
   buffer_.reserve(256);
 }
 
 Journal::~Journal() {
   if (policy_.pending()) (void)sync();
+  unmap();
+  if (reserved_ > bytes_ && ::ftruncate(fd_, static_cast<off_t>(bytes_)) == 0) (void)::fdatasync(fd_);
   ::close(fd_);
+}
+
+namespace {
+
+/// File space is reserved, and mapped, this much at a time: about 16,000
+/// hits. Only one window is mapped, so the journal adds at most this much to
+/// the process's resident memory however long the scan.
+constexpr std::size_t k_window_bytes = 1u << 20;
+
+std::size_t page_size() {
+  static const auto size = static_cast<std::size_t>(::sysconf(_SC_PAGESIZE));
+  return size;
+}
+
+}  // namespace
+
+void Journal::unmap() noexcept {
+  if (window_) ::munmap(window_, window_size_);
+  window_ = nullptr;
+  window_size_ = 0;
+}
+
+drivers::Result<void> Journal::map_for(std::size_t size) {
+  const std::uint64_t end = bytes_ + size;
+  if (window_ && bytes_ >= window_offset_ && end <= window_offset_ + window_size_) return {};
+  unmap();
+  const std::uint64_t offset = bytes_ / page_size() * page_size();
+  const std::size_t length = std::max(k_window_bytes, static_cast<std::size_t>(end - offset));
+  if (offset + length > reserved_) {
+    // posix_fallocate returns the error instead of setting errno.
+    if (const int error = ::posix_fallocate(fd_, static_cast<off_t>(reserved_), static_cast<off_t>(offset + length - reserved_)))
+      return io_error("cannot reserve space", path_, error);
+    reserved_ = offset + length;
+  }
+  void* window = ::mmap(nullptr, length, PROT_READ | PROT_WRITE, MAP_SHARED, fd_, static_cast<off_t>(offset));
+  if (window == MAP_FAILED) return io_error("cannot map", path_, errno);
+  window_ = static_cast<std::uint8_t*>(window);
+  window_offset_ = offset;
+  window_size_ = length;
+  return {};
 }
 
 drivers::Result<std::unique_ptr<Journal>> Journal::create(const std::filesystem::path& path,
                                                           std::shared_ptr<spdlog::logger> log, FlushPolicy policy) {
-  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_APPEND | O_CLOEXEC, 0644);
+  // Read and write: a shared writable mapping needs both.
+  const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
   if (fd < 0) return io_error("cannot create", path, errno);
   int error = 0;
   if (!write_all(fd, reinterpret_cast<const std::uint8_t*>(journal::k_magic), sizeof journal::k_magic, error) ||
@@ -334,28 +384,33 @@ drivers::Result<std::unique_ptr<Journal>> Journal::open(const std::filesystem::p
   if (scan.bad_magic)
     return drivers::make_error(drivers::DeviceError::io,
                                "journal " + path.string() + " is not a Lamina journal; refusing to append to it");
-  const int fd = ::open(path.c_str(), O_WRONLY | O_APPEND | O_CLOEXEC);
+  const int fd = ::open(path.c_str(), O_RDWR | O_CLOEXEC);
   if (fd < 0) return io_error("cannot open for appending", path, errno);
   std::size_t valid = scan.valid_bytes;
-  if (scan.dropped_bytes > 0) {
+  if (scan.dropped_bytes > 0 || scan.reserved_bytes > 0) {
     if (::ftruncate(fd, static_cast<off_t>(valid)) != 0) {
       const int error = errno;
       ::close(fd);
       return io_error("cannot truncate the torn tail", path, error);
     }
-    if (log)
+    if (log && scan.dropped_bytes > 0)
       log->warn("journal {}: dropped a torn tail of {} bytes ({}) after {} complete records", path.string(),
                 scan.dropped_bytes, scan.tail_reason, scan.records.size());
   }
   int error = 0;
   if (valid < sizeof journal::k_magic) {  // torn during creation: write the header again
+    if (::lseek(fd, static_cast<off_t>(valid), SEEK_SET) < 0) {
+      error = errno;
+      ::close(fd);
+      return io_error("cannot seek", path, error);
+    }
     if (!write_all(fd, reinterpret_cast<const std::uint8_t*>(journal::k_magic), sizeof journal::k_magic, error)) {
       ::close(fd);
       return io_error("cannot write the header", path, error);
     }
     valid = sizeof journal::k_magic;
   }
-  if ((scan.dropped_bytes > 0 || valid != scan.valid_bytes) && ::fsync(fd) != 0) {
+  if ((scan.dropped_bytes > 0 || scan.reserved_bytes > 0 || valid != scan.valid_bytes) && ::fsync(fd) != 0) {
     error = errno;
     ::close(fd);
     return io_error("cannot sync", path, error);
@@ -379,14 +434,9 @@ drivers::Result<void> Journal::append(std::span<const journal::Record> records) 
     boundary = boundary || std::holds_alternative<journal::LevelEnd>(record) ||
                std::holds_alternative<journal::ScanEnd>(record) || std::holds_alternative<journal::Fault>(record);
   }
-  int error = 0;
-  if (!write_all(fd_, buffer_.data(), buffer_.size(), error)) {
-    // Never leave half a record behind the next one: cut back to the last
-    // complete record (replay would stop at the torn one anyway).
-    if (::ftruncate(fd_, static_cast<off_t>(bytes_)) != 0 && log_)
-      log_->error("journal {}: cannot cut back a failed write: {}", path_.string(), std::strerror(errno));
-    return io_error("cannot append", path_, error);
-  }
+  // Nothing is copied unless all of it fits: a failure leaves no half record.
+  if (auto mapped = map_for(buffer_.size()); !mapped) return mapped.error();
+  std::memcpy(window_ + (bytes_ - window_offset_), buffer_.data(), buffer_.size());
   bytes_ += buffer_.size();
   if (policy_.on_record(boundary)) return sync();
   return {};

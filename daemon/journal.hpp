@@ -8,10 +8,19 @@
 //             crc = crc32(length bytes, type, payload); integers little-endian,
 //             doubles as IEEE-754 bits, strings as u32 size + bytes.
 //
-// A hit is written (write(2), so it survives the process) before it is used;
-// the file is fsynced at each level end and at least every 250 ms while
-// records arrive (FlushPolicy). Replay reads records until the first torn or
-// corrupt one, truncates that tail and reports how many bytes it dropped.
+// A hit is in the file before it is used: append() copies the record into a
+// shared mapping of the file, i.e. into the kernel's page cache, so it
+// survives the process (kill -9) the moment append() returns, without a
+// write(2) per hit (that system call was half the cost of a hit). The file is
+// fsynced at each level end and at least every 250 ms while records arrive
+// (FlushPolicy); that is what makes it survive a power loss.
+//
+// The writer reserves the file ahead in steps (posix_fallocate, so a full
+// disk is an error at append, not a SIGBUS) and maps one window of it at a
+// time; the reserved tail is zeros until written, and is cut off when the
+// journal closes. Replay reads records until the first torn or corrupt one,
+// truncates that tail and reports how many bytes it dropped; a tail of zeros
+// is the writer's reserve (a kill left it), not damage, and is cut silently.
 
 #include <chrono>
 #include <cstddef>
@@ -108,6 +117,7 @@ struct Scan {
   std::vector<Record> records;
   std::size_t valid_bytes = 0;   ///< magic plus every complete record
   std::size_t dropped_bytes = 0; ///< torn or corrupt tail after them
+  std::size_t reserved_bytes = 0;///< zeros after them: space the writer had reserved
   std::string tail_reason;       ///< why the tail was dropped, "" when none
   bool bad_magic = false;        ///< not a journal at all: nothing is valid
 };
@@ -161,11 +171,11 @@ public:
   Journal(const Journal&) = delete;
   Journal& operator=(const Journal&) = delete;
 
-  /// Writes the record to the file (it survives the process once this
+  /// Puts the record into the file (it survives the process once this
   /// returns), fsyncing as the policy says (always after a LevelEnd or ScanEnd).
   drivers::Result<void> append(const journal::Record& record);
-  /// Writes several records with one write(2): for hits that arrive together
-  /// (an arm's burst). All are in the file when this returns, none before.
+  /// Puts several records into the file together: for hits that arrive
+  /// together (an arm's burst). All are in the file when this returns.
   drivers::Result<void> append(std::span<const journal::Record> records);
   /// Syncs pending records when they are due; call it from a timer.
   drivers::Result<void> tick();
@@ -173,15 +183,24 @@ public:
   drivers::Result<void> sync();
 
   const std::filesystem::path& path() const noexcept { return path_; }
-  std::uint64_t bytes() const noexcept { return bytes_; }
+  std::uint64_t bytes() const noexcept { return bytes_; }  ///< records written, the reserve not counted
   std::uint64_t syncs() const noexcept { return syncs_; }
 
 private:
   Journal(int fd, std::filesystem::path path, std::uint64_t bytes, std::shared_ptr<spdlog::logger> log,
           FlushPolicy policy);
+  /// Maps a window of the file that holds [bytes_, bytes_ + size), reserving
+  /// file space first when the file is shorter.
+  drivers::Result<void> map_for(std::size_t size);
+  void unmap() noexcept;
+
   int fd_;
   std::filesystem::path path_;
   std::uint64_t bytes_;
+  std::uint64_t reserved_;           ///< file size: bytes_ plus zeros reserved ahead
+  std::uint8_t* window_ = nullptr;   ///< mapping of the file from window_offset_
+  std::uint64_t window_offset_ = 0;  ///< page aligned
+  std::size_t window_size_ = 0;
   std::uint64_t syncs_ = 0;
   std::shared_ptr<spdlog::logger> log_;
   FlushPolicy policy_;

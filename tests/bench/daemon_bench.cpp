@@ -62,7 +62,7 @@ void run(benchmark::State& state, bool ordered, bool batched = false) {
   for (auto _ : state) {
     (void)(*journal)->append(journal::LevelStart{level, 10});
     if (batched) {
-      // Hits written in bursts of 100 (an arm's second of samples), one write(2) each.
+      // Hits written in bursts of 100 (an arm's second of samples), one append each.
       for (std::uint32_t i = 0; i < hits.size(); i += 100) {
         burst.clear();
         for (std::uint32_t k = i; k < std::min<std::size_t>(i + 100, hits.size()); ++k)
@@ -95,7 +95,7 @@ BENCHMARK(BM_JournalAndAssembleOrderedLevel)->Arg(1000)->Arg(10000)->Unit(benchm
 BENCHMARK(BM_JournalAndAssembleUnorderedLevel)->Arg(1000)->Arg(10000)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_JournalBurstsAndAssembleUnorderedLevel)->Arg(1000)->Unit(benchmark::kMicrosecond);
 
-// The journal alone: framing + CRC + write(2) per hit, no fsync.
+// The journal alone: framing + CRC + the copy into the mapped file per hit, no fsync.
 void BM_JournalAppendHit(benchmark::State& state) {
   const auto path = bench_dir() / ("lamina_bench_hit_" + std::to_string(::getpid()) + ".journal");
   std::filesystem::remove(path);

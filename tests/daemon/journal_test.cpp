@@ -7,6 +7,7 @@
 #include <random>
 #include <span>
 
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <gtest/gtest.h>
@@ -128,6 +129,54 @@ TEST(Journal, ARecordIsInTheFileAsSoonAsAppendReturns) {
   ASSERT_EQ(image->records.size(), 1u);
   EXPECT_EQ(image->records[0], journal::Record(hit));
   EXPECT_EQ((*journal)->syncs(), syncs_before);  // written, not yet synced
+}
+
+// The journal reserves file space ahead and maps it: a process killed before
+// it closes the journal leaves every appended record, then zeros. Replay keeps
+// all the records and cuts the zeros without calling them damage.
+TEST(Journal, AKilledWriterLeavesEveryRecordAndOnlyReservedZerosAfterThem) {
+  TempDir dir;
+  const auto path = dir.path / "killed.journal";
+  std::vector<journal::Record> records;
+  for (std::uint32_t i = 0; i < 40000; ++i)  // > 2 MB: records cross the mapping windows
+    records.push_back(journal::Hit{i / 1000, i % 1000, {i * 0.5, 1, 2}, {0, 0, 1}});
+  records.push_back(journal::ScanStart{"big", std::string(3u << 20, 'p'), {1, 2}});  // bigger than a window
+  records.push_back(journal::LevelEnd{39, 1000});
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    FakeClock clock;
+    auto journal = Journal::create(path, nullptr, FlushPolicy(clock.fn()));
+    if (!journal) ::_exit(2);
+    for (const auto& r : records)
+      if (!(*journal)->append(r)) ::_exit(3);
+    ::_exit(0);  // as kill -9 would: no destructor, nothing closed, nothing cut
+  }
+  int status = 0;
+  ASSERT_EQ(::waitpid(child, &status, 0), child);
+  ASSERT_TRUE(WIFEXITED(status));
+  ASSERT_EQ(WEXITSTATUS(status), 0);
+  auto image = read_journal(path);
+  ASSERT_TRUE(image);
+  EXPECT_EQ(image->records, records);
+  EXPECT_EQ(image->dropped_bytes, 0u);
+  EXPECT_GT(image->reserved_bytes, 0u);
+  EXPECT_EQ(image->valid_bytes + image->reserved_bytes, fs::file_size(path));
+  Replay replay;
+  {
+    auto journal = Journal::open(path, replay, nullptr);
+    ASSERT_TRUE(journal) << journal.error().message;
+    EXPECT_EQ(replay.records, records);
+    EXPECT_EQ(replay.truncated_bytes, 0u);
+    EXPECT_EQ(fs::file_size(path), image->valid_bytes);
+    ASSERT_TRUE((*journal)->append(journal::Resume{39}));
+  }
+  // Closed normally: the reserve is cut, the file ends with the last record.
+  image = read_journal(path);
+  ASSERT_TRUE(image);
+  EXPECT_EQ(image->records.size(), records.size() + 1);
+  EXPECT_EQ(image->reserved_bytes, 0u);
+  EXPECT_EQ(image->valid_bytes, fs::file_size(path));
 }
 
 TEST(Journal, CreateRefusesAnExistingFileAndOpenRefusesANonJournal) {
