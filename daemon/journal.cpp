@@ -1,6 +1,8 @@
 #include "daemon/journal.hpp"
 
+#include <algorithm>
 #include <bit>
+#include <cassert>
 #include <cerrno>
 #include <cstring>
 #include <fstream>
@@ -8,6 +10,7 @@
 #include <type_traits>
 
 #include <fcntl.h>
+#include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -20,26 +23,41 @@ namespace journal {
 
 namespace {
 
+/// Writes little-endian fields into room the caller has sized (payload_size):
+/// one resize per record instead of a push_back per byte.
 class Writer {
 public:
-  explicit Writer(std::vector<std::uint8_t>& out) : out_(out) {}
-  void u8(std::uint8_t v) { out_.push_back(v); }
+  explicit Writer(std::uint8_t* at) : at_(at) {}
+  void u8(std::uint8_t v) { *at_++ = v; }
   void u32(std::uint32_t v) {
-    for (int i = 0; i < 4; ++i) out_.push_back(static_cast<std::uint8_t>(v >> (8 * i)));
+    for (int i = 0; i < 4; ++i) *at_++ = static_cast<std::uint8_t>(v >> (8 * i));
   }
   void u64(std::uint64_t v) {
-    for (int i = 0; i < 8; ++i) out_.push_back(static_cast<std::uint8_t>(v >> (8 * i)));
+    for (int i = 0; i < 8; ++i) *at_++ = static_cast<std::uint8_t>(v >> (8 * i));
   }
   void f64(double v) { u64(std::bit_cast<std::uint64_t>(v)); }
   void vec(const drivers::Vec3& v) { f64(v.x), f64(v.y), f64(v.z); }
   void str(const std::string& s) {
     u32(static_cast<std::uint32_t>(s.size()));
-    out_.insert(out_.end(), s.begin(), s.end());
+    if (!s.empty()) std::memcpy(at_, s.data(), s.size());
+    at_ += s.size();
   }
+  const std::uint8_t* at() const noexcept { return at_; }
 
 private:
-  std::vector<std::uint8_t>& out_;
+  std::uint8_t* at_;
 };
+
+/// Bytes encode_payload writes for the record (after the type byte).
+std::size_t str_size(const std::string& s) { return 4 + s.size(); }
+std::size_t payload_size(const ScanStart& r) { return str_size(r.scan_id) + str_size(r.plan) + 4 + 8 * r.levels.size(); }
+std::size_t payload_size(const LevelStart&) { return 4 + 8; }
+std::size_t payload_size(const Hit&) { return 4 + 4 + 6 * 8; }
+std::size_t payload_size(const LevelEnd&) { return 4 + 4; }
+std::size_t payload_size(const Refinement& r) { return 4 + 8 + 3 * 4 + str_size(r.reason); }
+std::size_t payload_size(const Fault& r) { return 4 + str_size(r.reason); }
+std::size_t payload_size(const Resume&) { return 4; }
+std::size_t payload_size(const ScanEnd& r) { return 1 + str_size(r.detail); }
 
 /// Reads a payload; any overrun sets failed() and yields zeros.
 class Reader {
@@ -170,15 +188,19 @@ std::uint32_t load_u32(const std::uint8_t* p) {
 
 void encode(const Record& record, std::vector<std::uint8_t>& out) {
   const std::size_t start = out.size();
-  out.resize(start + k_header_bytes);
-  Writer w(out);
+  const std::size_t payload = std::visit([](const auto& r) { return payload_size(r); }, record);
+  const auto length = static_cast<std::uint32_t>(1 + payload);
+  out.resize(start + k_header_bytes + length);
+  std::uint8_t* const frame = out.data() + start;
+  Writer w(frame);
+  w.u32(length);
+  w.u32(0);  // the CRC, below
   w.u8(static_cast<std::uint8_t>(record.index() + 1));
   std::visit([&](const auto& r) { encode_payload(w, r); }, record);
-  const auto length = static_cast<std::uint32_t>(out.size() - start - k_header_bytes);
-  for (int i = 0; i < 4; ++i) out[start + i] = static_cast<std::uint8_t>(length >> (8 * i));
-  std::uint32_t crc = crc32(&out[start], 4);
-  crc = crc32(&out[start + k_header_bytes], length, crc);
-  for (int i = 0; i < 4; ++i) out[start + 4 + i] = static_cast<std::uint8_t>(crc >> (8 * i));
+  assert(w.at() == frame + k_header_bytes + length);
+  std::uint32_t crc = crc32(frame, 4);
+  crc = crc32(frame + k_header_bytes, length, crc);
+  for (int i = 0; i < 4; ++i) frame[4 + i] = static_cast<std::uint8_t>(crc >> (8 * i));
 }
 
 ParseResult parse(const std::uint8_t* begin, const std::uint8_t* end, Record& out) {
@@ -215,6 +237,11 @@ Scan scan(const std::uint8_t* data, std::size_t size) {
     Record record;
     const ParseResult r = parse(data + at, data + size, record);
     if (r.status != ParseResult::Status::complete) {
+      if (std::all_of(data + at, data + size, [](std::uint8_t b) { return b == 0; })) {
+        result.reserved_bytes = size - at;  // the writer's reserve: no record starts with a zero length
+        result.valid_bytes = at;
+        return result;
+      }
       result.tail_reason = r.reason;
       break;
     }
@@ -273,18 +300,61 @@ void sync_directory(const std::filesystem::path& file) {
 
 Journal::Journal(int fd, std::filesystem::path path, std::uint64_t bytes, std::shared_ptr<spdlog::logger> log,
                  FlushPolicy policy)
-    : fd_(fd), path_(std::move(path)), bytes_(bytes), log_(std::move(log)), policy_(std::move(policy)) {
+    : fd_(fd), path_(std::move(path)), bytes_(bytes), reserved_(bytes), log_(std::move(log)), policy_(std::move(policy)) {
   buffer_.reserve(256);
 }
 
 Journal::~Journal() {
   if (policy_.pending()) (void)sync();
+  unmap();
+  if (reserved_ > bytes_ && ::ftruncate(fd_, static_cast<off_t>(bytes_)) == 0) (void)::fdatasync(fd_);
   ::close(fd_);
+}
+
+namespace {
+
+/// File space is reserved, and mapped, this much at a time: about 16,000
+/// hits. Only one window is mapped, so the journal adds at most this much to
+/// the process's resident memory however long the scan.
+constexpr std::size_t k_window_bytes = 1u << 20;
+
+std::size_t page_size() {
+  static const auto size = static_cast<std::size_t>(::sysconf(_SC_PAGESIZE));
+  return size;
+}
+
+}  // namespace
+
+void Journal::unmap() noexcept {
+  if (window_) ::munmap(window_, window_size_);
+  window_ = nullptr;
+  window_size_ = 0;
+}
+
+drivers::Result<void> Journal::map_for(std::size_t size) {
+  const std::uint64_t end = bytes_ + size;
+  if (window_ && bytes_ >= window_offset_ && end <= window_offset_ + window_size_) return {};
+  unmap();
+  const std::uint64_t offset = bytes_ / page_size() * page_size();
+  const std::size_t length = std::max(k_window_bytes, static_cast<std::size_t>(end - offset));
+  if (offset + length > reserved_) {
+    // posix_fallocate returns the error instead of setting errno.
+    if (const int error = ::posix_fallocate(fd_, static_cast<off_t>(reserved_), static_cast<off_t>(offset + length - reserved_)))
+      return io_error("cannot reserve space", path_, error);
+    reserved_ = offset + length;
+  }
+  void* window = ::mmap(nullptr, length, PROT_READ | PROT_WRITE, MAP_SHARED, fd_, static_cast<off_t>(offset));
+  if (window == MAP_FAILED) return io_error("cannot map", path_, errno);
+  window_ = static_cast<std::uint8_t*>(window);
+  window_offset_ = offset;
+  window_size_ = length;
+  return {};
 }
 
 drivers::Result<std::unique_ptr<Journal>> Journal::create(const std::filesystem::path& path,
                                                           std::shared_ptr<spdlog::logger> log, FlushPolicy policy) {
-  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_APPEND | O_CLOEXEC, 0644);
+  // Read and write: a shared writable mapping needs both.
+  const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
   if (fd < 0) return io_error("cannot create", path, errno);
   int error = 0;
   if (!write_all(fd, reinterpret_cast<const std::uint8_t*>(journal::k_magic), sizeof journal::k_magic, error) ||
@@ -314,28 +384,33 @@ drivers::Result<std::unique_ptr<Journal>> Journal::open(const std::filesystem::p
   if (scan.bad_magic)
     return drivers::make_error(drivers::DeviceError::io,
                                "journal " + path.string() + " is not a Lamina journal; refusing to append to it");
-  const int fd = ::open(path.c_str(), O_WRONLY | O_APPEND | O_CLOEXEC);
+  const int fd = ::open(path.c_str(), O_RDWR | O_CLOEXEC);
   if (fd < 0) return io_error("cannot open for appending", path, errno);
   std::size_t valid = scan.valid_bytes;
-  if (scan.dropped_bytes > 0) {
+  if (scan.dropped_bytes > 0 || scan.reserved_bytes > 0) {
     if (::ftruncate(fd, static_cast<off_t>(valid)) != 0) {
       const int error = errno;
       ::close(fd);
       return io_error("cannot truncate the torn tail", path, error);
     }
-    if (log)
+    if (log && scan.dropped_bytes > 0)
       log->warn("journal {}: dropped a torn tail of {} bytes ({}) after {} complete records", path.string(),
                 scan.dropped_bytes, scan.tail_reason, scan.records.size());
   }
   int error = 0;
   if (valid < sizeof journal::k_magic) {  // torn during creation: write the header again
+    if (::lseek(fd, static_cast<off_t>(valid), SEEK_SET) < 0) {
+      error = errno;
+      ::close(fd);
+      return io_error("cannot seek", path, error);
+    }
     if (!write_all(fd, reinterpret_cast<const std::uint8_t*>(journal::k_magic), sizeof journal::k_magic, error)) {
       ::close(fd);
       return io_error("cannot write the header", path, error);
     }
     valid = sizeof journal::k_magic;
   }
-  if ((scan.dropped_bytes > 0 || valid != scan.valid_bytes) && ::fsync(fd) != 0) {
+  if ((scan.dropped_bytes > 0 || scan.reserved_bytes > 0 || valid != scan.valid_bytes) && ::fsync(fd) != 0) {
     error = errno;
     ::close(fd);
     return io_error("cannot sync", path, error);
@@ -359,14 +434,9 @@ drivers::Result<void> Journal::append(std::span<const journal::Record> records) 
     boundary = boundary || std::holds_alternative<journal::LevelEnd>(record) ||
                std::holds_alternative<journal::ScanEnd>(record) || std::holds_alternative<journal::Fault>(record);
   }
-  int error = 0;
-  if (!write_all(fd_, buffer_.data(), buffer_.size(), error)) {
-    // Never leave half a record behind the next one: cut back to the last
-    // complete record (replay would stop at the torn one anyway).
-    if (::ftruncate(fd_, static_cast<off_t>(bytes_)) != 0 && log_)
-      log_->error("journal {}: cannot cut back a failed write: {}", path_.string(), std::strerror(errno));
-    return io_error("cannot append", path_, error);
-  }
+  // Nothing is copied unless all of it fits: a failure leaves no half record.
+  if (auto mapped = map_for(buffer_.size()); !mapped) return mapped.error();
+  std::memcpy(window_ + (bytes_ - window_offset_), buffer_.data(), buffer_.size());
   bytes_ += buffer_.size();
   if (policy_.on_record(boundary)) return sync();
   return {};
