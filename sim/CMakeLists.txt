@@ -3,6 +3,7 @@
 lamina_add_library(lamina_sim
   SOURCES
     arm_emulator.cpp
+    emulator_link.cpp
     fault_spec.cpp
     grbl_emulator.cpp
     machine.cpp

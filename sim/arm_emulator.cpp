@@ -158,17 +158,14 @@ public:
         link_(io, log_, EmulatorLink::Events{[this] { connected(); }, [this](const char*, std::size_t) { started_ = true; }}),
         timer_(io),
         rng_(options.seed),
-        byte_rng_(options.seed ^ 0xa5a5a5a5ull),
-        start_(Clock::now()) {
+        byte_faults_(options.faults, options.seed ^ 0xa5a5a5a5ull),
+        link_faults_(options.faults, options.time_scale) {
     plan();
   }
 
   drivers::Result<std::string> start() {
-    auto endpoint = options_.pty_link.empty() ? link_.open_tcp(options_.host, options_.port)
-                                              : link_.open_pty(options_.pty_link);
+    auto endpoint = open_link(link_, *control_, options_.pty_link, options_.host, options_.port);
     if (!endpoint) return endpoint;
-    control_->listening = true;
-    control_->port = link_.bound_port();
     next_tick_ = Clock::now();
     tick();
     return endpoint;
@@ -180,34 +177,9 @@ public:
     control_->listening = false;
   }
 
-  void link_faults() {
-    const auto now = Clock::now();
-    const auto& f = options_.faults;
-    const bool on = control_->faults_enabled.load();
-    if (link_.up() && !disconnected_once_ && on) {
-      const bool by_time = f.disconnect_after_s && machine_s(now) >= *f.disconnect_after_s;
-      const bool by_count = f.disconnect_after_commands && control_->commands.load() >= *f.disconnect_after_commands;
-      if (by_time || by_count) {
-        log_->info("arm emulator: fault: link down");
-        disconnected_once_ = true;
-        down_since_ = now;
-        ++control_->disconnects;
-        control_->listening = false;
-        link_.take_down();
-      }
-    }
-    if (!link_.up() && disconnected_once_ && f.reconnect_after_s &&
-        std::chrono::duration<double>(now - down_since_).count() * options_.time_scale >= *f.reconnect_after_s) {
-      if (link_.bring_up()) control_->listening = true;
-      else down_since_ = now;
-    }
-  }
+  void link_faults() { apply_link_faults(link_, link_faults_, *control_, *log_, "arm emulator"); }
 
 private:
-  double machine_s(Clock::time_point t) const {
-    return std::chrono::duration<double>(t - start_).count() * options_.time_scale;
-  }
-
   void plan() {
     const auto& part = machine_.part();
     const double radius = machine_.options().stylus_radius_mm;
@@ -245,23 +217,12 @@ private:
     if (on && f.silence_after_requests && control_->commands.load() >= *f.silence_after_requests) return;
     ++control_->commands;
     if (link_.queued() > 64) return;  // nobody reads: a serial arm cannot buffer either
-    if (on && (f.drop_probability > 0 || f.corrupt_probability > 0)) {
-      std::uniform_real_distribution<double> u(0, 1);
-      std::string kept;
-      for (char c : text) {
-        if (u(byte_rng_) < f.drop_probability) continue;
-        if (u(byte_rng_) < f.corrupt_probability) c = static_cast<char>(c ^ (1 << (byte_rng_() % 8)));
-        kept.push_back(c);
+    if (on) {
+      byte_faults_.apply(text);
+      if (f.delay_ms > 0) {
+        link_.send_after(std::move(text), f.delay_ms);
+        return;
       }
-      text = std::move(kept);
-    }
-    if (on && f.delay_ms > 0) {
-      auto timer = std::make_shared<asio::steady_timer>(io_);
-      timer->expires_after(std::chrono::microseconds(static_cast<long long>(f.delay_ms * 1000)));
-      timer->async_wait([this, timer, text = std::move(text)](const boost::system::error_code& ec) mutable {
-        if (!ec) link_.send(std::move(text));
-      });
-      return;
     }
     link_.send(std::move(text));
   }
@@ -347,11 +308,13 @@ private:
   std::shared_ptr<EmulatorControl> control_;
   EmulatorLink link_;
   asio::steady_timer timer_;
-  std::mt19937_64 rng_, byte_rng_;
-  Clock::time_point start_, next_tick_, down_since_;
+  std::mt19937_64 rng_;
+  ByteFaults byte_faults_;
+  LinkFaultSchedule link_faults_;
+  Clock::time_point next_tick_;
   std::vector<Level> levels_;
   Vec3 rest_;
-  bool started_ = false, pressed_last_ = false, announced_done_ = false, level_announced_ = false, disconnected_once_ = false;
+  bool started_ = false, pressed_last_ = false, announced_done_ = false, level_announced_ = false;
   std::size_t level_ = 0, path_ = 0;
   double s_ = 0, next_take_ = 0, t_ms_ = 0;
 };
@@ -370,21 +333,7 @@ drivers::Result<void> run_arm_emulator(Machine& machine, const ArmEmulatorOption
   if (!endpoint) return endpoint.error();
   log->info("arm emulator: serving on {}", *endpoint);
   if (options.on_ready) options.on_ready(*endpoint);
-  asio::steady_timer ticker(io);
-  std::function<void()> tick = [&] {
-    if (stop.load()) {
-      op.shutdown();
-      io.stop();
-      return;
-    }
-    op.link_faults();
-    ticker.expires_after(std::chrono::milliseconds(20));
-    ticker.async_wait([&](const boost::system::error_code& ec) {
-      if (!ec) tick();
-    });
-  };
-  tick();
-  io.run();
+  run_until_stopped(io, stop, [&] { op.link_faults(); }, [&] { op.shutdown(); });
   return {};
 }
 

@@ -41,7 +41,7 @@
 
 #include "drivers/result.hpp"
 #include "sim/fault_spec.hpp"
-#include "sim/grbl_emulator.hpp"
+#include "sim/emulator_link.hpp"
 #include "sim/machine.hpp"
 
 namespace lamina::sim {

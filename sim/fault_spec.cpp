@@ -103,4 +103,29 @@ FaultSpec parse_fault_spec(std::string_view spec) {
   return faults;
 }
 
+ByteFaults::ByteFaults(const FaultSpec& faults, std::uint64_t seed)
+    : drop_(faults.drop_probability), corrupt_(faults.corrupt_probability), rng_(seed) {}
+
+std::size_t ByteFaults::apply(std::string& bytes, std::size_t corruptible) {
+  if (!active()) return 0;
+  std::uniform_real_distribution<double> u(0, 1);
+  std::size_t kept = 0, damaged = 0;
+  for (std::size_t i = 0; i < bytes.size(); ++i) {
+    char c = bytes[i];
+    if (drop_ > 0 && u(rng_) < drop_) {
+      ++dropped_;
+      ++damaged;
+      continue;
+    }
+    if (i < corruptible && corrupt_ > 0 && u(rng_) < corrupt_) {
+      c = static_cast<char>(c ^ (1 << (rng_() % 8)));
+      ++corrupted_;
+      ++damaged;
+    }
+    bytes[kept++] = c;
+  }
+  bytes.resize(kept);
+  return damaged;
+}
+
 }  // namespace lamina::sim

@@ -20,6 +20,7 @@
 
 #include <cstdint>
 #include <optional>
+#include <random>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -48,6 +49,30 @@ struct FaultSpecError : std::invalid_argument {
 };
 
 FaultSpec parse_fault_spec(std::string_view spec);
+
+/// drop= and corrupt= as every emulator applies them to the bytes it sends:
+/// each byte is dropped with probability drop, else one of its bits is
+/// flipped with probability corrupt, drawn from a generator seeded once, so
+/// the same seed and the same bytes give the same damage.
+class ByteFaults {
+public:
+  ByteFaults(const FaultSpec& faults, std::uint64_t seed);
+
+  /// Either probability is non-zero.
+  bool active() const noexcept { return drop_ > 0 || corrupt_ > 0; }
+  /// Damages `bytes` in place (dropped bytes are erased); only the first
+  /// `corruptible` bytes may be corrupted (a frame's part that no transport
+  /// checksum guards), any may be dropped. Returns how many were damaged.
+  std::size_t apply(std::string& bytes, std::size_t corruptible = std::string::npos);
+
+  std::uint64_t dropped() const noexcept { return dropped_; }
+  std::uint64_t corrupted() const noexcept { return corrupted_; }
+
+private:
+  double drop_, corrupt_;
+  std::mt19937_64 rng_;
+  std::uint64_t dropped_ = 0, corrupted_ = 0;
+};
 
 /// The text of `lamina-sim --help` that documents SPEC.
 extern const char* const k_fault_spec_help;

@@ -1,9 +1,5 @@
 #include "sim/grbl_emulator.hpp"
 
-#include <fcntl.h>
-#include <unistd.h>
-
-#include <array>
 #include <boost/asio.hpp>
 #include <charconv>
 #include <chrono>
@@ -12,211 +8,16 @@
 #include <deque>
 #include <map>
 #include <optional>
-#include <random>
 #include <spdlog/spdlog.h>
-#include <thread>
 
 #include "drivers/errors.hpp"
 #include "drivers/grbl_parser.hpp"
-#include "sim/pty.hpp"
 
 namespace lamina::sim {
 
 namespace asio = boost::asio;
-using asio::ip::tcp;
 using drivers::DeviceError;
 using Clock = std::chrono::steady_clock;
-
-// ---------------------------------------------------------------------------
-// EmulatorLink
-
-struct EmulatorLink::Impl {
-  Impl(asio::io_context& io_in, std::shared_ptr<spdlog::logger> log_in, Events events_in)
-      : io(io_in), log(std::move(log_in)), events(std::move(events_in)), retry(io_in) {}
-
-  asio::io_context& io;
-  std::shared_ptr<spdlog::logger> log;
-  Events events;
-  enum class Kind { none, pty, tcp } kind = Kind::none;
-  std::string link_path, host;
-  int port = 0;
-  std::optional<Pty> pty;
-  int slave_keepalive = -1;  ///< our own slave fd: the master never sees a hang-up between clients
-  std::unique_ptr<asio::posix::stream_descriptor> pty_stream;
-  std::unique_ptr<tcp::acceptor> acceptor;
-  std::unique_ptr<tcp::socket> client;
-  std::uint64_t generation = 0;  ///< bumped whenever the stream changes; stale handlers check it
-  std::deque<std::string> out;
-  bool writing = false;
-  bool is_up = false;
-  std::array<char, 1024> buffer{};
-  asio::steady_timer retry;
-
-  bool has_stream() const { return (pty_stream && pty_stream->is_open()) || (client && client->is_open()); }
-
-  void read() {
-    const auto gen = generation;
-    auto handler = [this, gen](const boost::system::error_code& ec, std::size_t n) {
-      if (gen != generation) return;
-      if (ec) {
-        if (ec == asio::error::operation_aborted) return;
-        if (kind == Kind::tcp) {
-          log->info("emulator link: client gone ({})", ec.message());
-          client.reset();
-          ++generation;
-          out.clear();
-          writing = false;
-          return;
-        }
-        retry.expires_after(std::chrono::milliseconds(20));  // pty hiccup: try again
-        retry.async_wait([this, gen](const boost::system::error_code& e) {
-          if (!e && gen == generation) read();
-        });
-        return;
-      }
-      if (events.received) events.received(buffer.data(), n);
-      if (gen == generation) read();
-    };
-    if (pty_stream) pty_stream->async_read_some(asio::buffer(buffer), handler);
-    else if (client) client->async_read_some(asio::buffer(buffer), handler);
-  }
-
-  void write_next() {
-    if (writing || out.empty() || !has_stream()) return;
-    writing = true;
-    const auto gen = generation;
-    auto handler = [this, gen](const boost::system::error_code& ec, std::size_t) {
-      if (gen != generation) return;
-      writing = false;
-      if (ec) {
-        out.clear();
-        return;
-      }
-      out.pop_front();
-      write_next();
-    };
-    if (pty_stream) asio::async_write(*pty_stream, asio::buffer(out.front()), handler);
-    else asio::async_write(*client, asio::buffer(out.front()), handler);
-  }
-
-  drivers::Result<std::string> up_pty() {
-    auto opened = Pty::open(link_path);
-    if (!opened) return opened.error();
-    pty.emplace(std::move(opened.value()));
-    slave_keepalive = ::open(pty->slave_path().c_str(), O_RDWR | O_NOCTTY | O_NONBLOCK);
-    const int fd = ::dup(pty->master_fd());
-    if (fd < 0) return drivers::make_error(DeviceError::io, "dup of the pty master failed");
-    ++generation;
-    pty_stream = std::make_unique<asio::posix::stream_descriptor>(io, fd);
-    is_up = true;
-    read();
-    if (events.connected) events.connected();
-    return link_path;
-  }
-
-  void accept() {
-    acceptor->async_accept([this](const boost::system::error_code& ec, tcp::socket socket) {
-      if (ec) return;  // acceptor closed
-      if (client) client->close();
-      ++generation;
-      out.clear();
-      writing = false;
-      client = std::make_unique<tcp::socket>(std::move(socket));
-      boost::system::error_code ignored;
-      client->set_option(tcp::no_delay(true), ignored);
-      read();
-      if (events.connected) events.connected();
-      accept();
-    });
-  }
-
-  drivers::Result<std::string> up_tcp() {
-    boost::system::error_code ec;
-    const auto address = asio::ip::make_address(host, ec);
-    if (ec) return drivers::make_error(DeviceError::rejected, "bad listen address '" + host + "': " + ec.message());
-    auto a = std::make_unique<tcp::acceptor>(io);
-    const tcp::endpoint endpoint(address, static_cast<unsigned short>(port));
-    a->open(endpoint.protocol(), ec);
-    if (!ec) a->set_option(tcp::acceptor::reuse_address(true), ec);
-    if (!ec) a->bind(endpoint, ec);
-    if (!ec) a->listen(4, ec);
-    if (ec)
-      return drivers::make_error(DeviceError::io,
-                                 "cannot listen on " + host + ":" + std::to_string(port) + ": " + ec.message());
-    port = a->local_endpoint().port();
-    acceptor = std::move(a);
-    is_up = true;
-    accept();
-    return host + ":" + std::to_string(port);
-  }
-};
-
-EmulatorLink::EmulatorLink(asio::io_context& io, std::shared_ptr<spdlog::logger> log, Events events)
-    : impl_(std::make_unique<Impl>(io, std::move(log), std::move(events))) {}
-
-EmulatorLink::~EmulatorLink() { take_down(); }
-
-drivers::Result<std::string> EmulatorLink::open_pty(const std::string& link) {
-  impl_->kind = Impl::Kind::pty;
-  impl_->link_path = link;
-  return impl_->up_pty();
-}
-
-drivers::Result<std::string> EmulatorLink::open_tcp(const std::string& host, int port) {
-  impl_->kind = Impl::Kind::tcp;
-  impl_->host = host;
-  impl_->port = port;
-  return impl_->up_tcp();
-}
-
-void EmulatorLink::take_down() {
-  auto& i = *impl_;
-  ++i.generation;
-  i.out.clear();
-  i.writing = false;
-  i.retry.cancel();
-  boost::system::error_code ignored;
-  if (i.pty_stream) {
-    i.pty_stream->close(ignored);
-    i.pty_stream.reset();
-  }
-  if (i.slave_keepalive >= 0) {
-    ::close(i.slave_keepalive);
-    i.slave_keepalive = -1;
-  }
-  if (i.pty) {
-    i.pty->close();
-    i.pty.reset();
-  }
-  if (i.client) {
-    i.client->close(ignored);
-    i.client.reset();
-  }
-  if (i.acceptor) {
-    i.acceptor->close(ignored);
-    i.acceptor.reset();
-  }
-  i.is_up = false;
-}
-
-drivers::Result<std::string> EmulatorLink::bring_up() {
-  switch (impl_->kind) {
-    case Impl::Kind::pty: return impl_->up_pty();
-    case Impl::Kind::tcp: return impl_->up_tcp();
-    case Impl::Kind::none: break;
-  }
-  return drivers::make_error(DeviceError::not_open, "emulator link was never opened");
-}
-
-bool EmulatorLink::up() const noexcept { return impl_->is_up; }
-int EmulatorLink::bound_port() const noexcept { return impl_->port; }
-std::size_t EmulatorLink::queued() const noexcept { return impl_->out.size(); }
-
-void EmulatorLink::send(std::string bytes) {
-  if (!impl_->is_up || !impl_->has_stream() || bytes.empty()) return;
-  impl_->out.push_back(std::move(bytes));
-  impl_->write_next();
-}
 
 // ---------------------------------------------------------------------------
 // The firmware
@@ -302,8 +103,8 @@ public:
         control_(std::move(control)),
         link_(io, log_, EmulatorLink::Events{[this] { power_on(); }, [this](const char* d, std::size_t n) { receive(d, n); }}),
         motion_timer_(io),
-        rng_(options.seed ^ 0x9e3779b97f4a7c15ull),
-        started_(Clock::now()) {
+        byte_faults_(options.faults, options.seed ^ 0x9e3779b97f4a7c15ull),
+        link_faults_(options.faults, options.time_scale) {
     const auto& env = machine_.options().envelope;
     const double max_feed = machine_.options().max_feed_mm_per_min;
     const double accel_mm_per_s2 = machine_.options().acceleration_mm_per_s2;
@@ -317,33 +118,12 @@ public:
   }
 
   drivers::Result<std::string> start() {
-    auto endpoint = options_.pty_link.empty() ? link_.open_tcp(options_.host, options_.port)
-                                              : link_.open_pty(options_.pty_link);
-    if (!endpoint) return endpoint;
-    control_->listening = true;
-    control_->port = link_.bound_port();
-    return endpoint;
+    return open_link(link_, *control_, options_.pty_link, options_.host, options_.port);
   }
 
   /// Called every few ms: link faults.
   void tick() {
-    const auto now = Clock::now();
-    const auto& f = options_.faults;
-    if (link_.up() && !disconnected_once_ && faults_on()) {
-      const bool by_time = f.disconnect_after_s && uptime_s(now) >= *f.disconnect_after_s;
-      if (by_time) disconnect("disconnect-after");
-    }
-    if (!link_.up() && disconnected_once_ && f.reconnect_after_s &&
-        std::chrono::duration<double>(now - down_since_).count() * options_.time_scale >= *f.reconnect_after_s) {
-      auto up = link_.bring_up();
-      if (up) {
-        control_->listening = true;
-        log_->info("grbl emulator: link back on {}", *up);
-      } else {
-        log_->warn("grbl emulator: cannot bring the link back: {}", up.error().message);
-        down_since_ = now;  // try again later
-      }
-    }
+    apply_link_faults(link_, link_faults_, *control_, *log_, "grbl emulator", [this] { abort_all(); });
   }
 
   void shutdown() {
@@ -360,10 +140,6 @@ private:
   };
 
   bool faults_on() const { return control_->faults_enabled.load(); }
-
-  double uptime_s(Clock::time_point now) const {
-    return std::chrono::duration<double>(now - started_).count() * options_.time_scale;
-  }
 
   double elapsed_machine_s() const {
     if (!active_) return 0;
@@ -383,26 +159,9 @@ private:
   void send_line(const std::string& text) {
     std::string bytes = text + "\r\n";
     if (faults_on()) {
-      const auto& f = options_.faults;
-      if (f.drop_probability > 0 || f.corrupt_probability > 0) {
-        std::string kept;
-        kept.reserve(bytes.size());
-        std::uniform_real_distribution<double> u(0, 1);
-        for (char c : bytes) {
-          if (f.drop_probability > 0 && u(rng_) < f.drop_probability) continue;
-          if (f.corrupt_probability > 0 && u(rng_) < f.corrupt_probability)
-            c = static_cast<char>(c ^ (1 << (rng_() % 8)));
-          kept.push_back(c);
-        }
-        bytes = std::move(kept);
-      }
-      if (f.delay_ms > 0) {
-        auto timer = std::make_shared<asio::steady_timer>(io_);
-        timer->expires_after(std::chrono::microseconds(static_cast<long long>(f.delay_ms * 1000)));
-        const auto generation = link_generation_;
-        timer->async_wait([this, timer, bytes = std::move(bytes), generation](const boost::system::error_code& ec) mutable {
-          if (!ec && generation == link_generation_) link_.send(std::move(bytes));
-        });
+      byte_faults_.apply(bytes);
+      if (options_.faults.delay_ms > 0) {
+        link_.send_after(std::move(bytes), options_.faults.delay_ms);
         return;
       }
     }
@@ -456,23 +215,11 @@ private:
   }
 
   void power_on() {
-    ++link_generation_;
     ++control_->resets;
     abort_all();
     in_contact_ = false;
     alarm_ = setting(22) != 0;
     banner();
-  }
-
-  void disconnect(const char* why) {
-    log_->info("grbl emulator: fault: link down ({})", why);
-    disconnected_once_ = true;
-    down_since_ = Clock::now();
-    ++control_->disconnects;
-    control_->listening = false;
-    ++link_generation_;
-    link_.take_down();
-    abort_all();  // the firmware loses power with the cable
   }
 
   /// A critical alarm (hard or soft limit): motion stops dead, nothing but
@@ -557,12 +304,10 @@ private:
       return;
     }
     const auto n = ++control_->commands;
+    tick();  // disconnect-commands: the link goes down as command N arrives, unanswered
+    if (!link_.up()) return;
     if (faults_on()) {
       const auto& f = options_.faults;
-      if (f.disconnect_after_commands && !disconnected_once_ && n >= *f.disconnect_after_commands) {
-        disconnect("disconnect-commands");
-        return;
-      }
       if (f.alarm_at_command && !alarm_fired_ && n >= *f.alarm_at_command) {
         alarm_fired_ = true;
         log_->info("grbl emulator: fault: hard limit alarm at command {}", n);
@@ -918,10 +663,9 @@ private:
   std::shared_ptr<EmulatorControl> control_;
   EmulatorLink link_;
   asio::steady_timer motion_timer_;
-  std::mt19937_64 rng_;
-  Clock::time_point started_, down_since_;
-  std::uint64_t link_generation_ = 0;
-  bool disconnected_once_ = false, alarm_fired_ = false;
+  ByteFaults byte_faults_;
+  LinkFaultSchedule link_faults_;
+  bool alarm_fired_ = false;
 
   std::map<int, double> settings_;
   std::string rx_;             ///< the 128-byte serial receive buffer
@@ -951,21 +695,7 @@ drivers::Result<void> run_grbl_emulator(Machine& machine, const GrblEmulatorOpti
   if (!endpoint) return endpoint.error();
   log->info("grbl emulator: serving on {}", *endpoint);
   if (options.on_ready) options.on_ready(*endpoint);
-  asio::steady_timer ticker(io);
-  std::function<void()> tick = [&] {
-    if (stop.load()) {
-      firmware.shutdown();
-      io.stop();
-      return;
-    }
-    firmware.tick();
-    ticker.expires_after(std::chrono::milliseconds(20));
-    ticker.async_wait([&](const boost::system::error_code& ec) {
-      if (!ec) tick();
-    });
-  };
-  tick();
-  io.run();
+  run_until_stopped(io, stop, [&] { firmware.tick(); }, [&] { firmware.shutdown(); });
   return {};
 }
 

@@ -36,25 +36,14 @@
 #include <memory>
 #include <string>
 
-#include <boost/asio/io_context.hpp>
 #include <spdlog/logger.h>
 
 #include "drivers/result.hpp"
+#include "sim/emulator_link.hpp"
 #include "sim/fault_spec.hpp"
 #include "sim/machine.hpp"
 
 namespace lamina::sim {
-
-/// Live knobs and counters shared with a test or a supervisor (atomic).
-struct EmulatorControl {
-  std::atomic<bool> faults_enabled{true};    ///< false: the FaultSpec is ignored from now on
-  std::atomic<std::uint64_t> commands{0};    ///< command lines received
-  std::atomic<std::uint64_t> rx_overflow_bytes{0};  ///< bytes lost to a full receive buffer
-  std::atomic<std::uint64_t> disconnects{0};
-  std::atomic<std::uint64_t> resets{0};      ///< soft resets (^X, power cycles)
-  std::atomic<bool> listening{false};        ///< the link is up
-  std::atomic<int> port{0};                  ///< TCP port actually bound
-};
 
 struct GrblEmulatorOptions {
   std::string pty_link;             ///< serve on a pty with this symlink, or
@@ -75,37 +64,5 @@ struct GrblEmulatorOptions {
 /// through `log`, prints nothing. An error when the link cannot be set up.
 drivers::Result<void> run_grbl_emulator(Machine& machine, const GrblEmulatorOptions& options,
                                         std::shared_ptr<spdlog::logger> log, const std::atomic<bool>& stop);
-
-// ---------------------------------------------------------------------------
-// The byte link both serial emulators (GRBL, arm) serve on.
-
-class EmulatorLink {
-public:
-  struct Events {
-    std::function<void()> connected;                       ///< link up / new client (a power-on)
-    std::function<void(const char*, std::size_t)> received;
-  };
-  EmulatorLink(boost::asio::io_context& io, std::shared_ptr<spdlog::logger> log, Events events);
-  ~EmulatorLink();
-  EmulatorLink(const EmulatorLink&) = delete;
-  EmulatorLink& operator=(const EmulatorLink&) = delete;
-
-  /// Bring the link up; yields the endpoint ("/tmp/link" or "127.0.0.1:40123").
-  drivers::Result<std::string> open_pty(const std::string& link);
-  drivers::Result<std::string> open_tcp(const std::string& host, int port);
-  /// Take the link down (a cable pulled) / bring it back where it was.
-  void take_down();
-  drivers::Result<std::string> bring_up();
-  bool up() const noexcept;
-  /// Queue bytes for sending (dropped while the link is down or no client).
-  void send(std::string bytes);
-  int bound_port() const noexcept;
-  /// Chunks queued and not yet written (a reader that does not read makes this grow).
-  std::size_t queued() const noexcept;
-
-private:
-  struct Impl;
-  std::unique_ptr<Impl> impl_;
-};
 
 }  // namespace lamina::sim
