@@ -10,7 +10,10 @@ namespace lamina::sim {
 const char* const k_fault_spec_help =
     "fault SPEC (comma list, seeded by --seed):\n"
     "  drop=P                 drop each byte the machine sends with probability P\n"
-    "  corrupt=P              flip one bit of each byte sent with probability P\n"
+    "                         (GRBL and arm lines, Modbus reply frames: a short frame, a timeout)\n"
+    "  corrupt=P              flip one bit of each byte sent with probability P (Modbus RTU: a CRC\n"
+    "                         error; Modbus TCP: only the MBAP header and function code, as TCP's\n"
+    "                         own checksum guards the payload)\n"
     "  delay=MS               hold every reply back by MS milliseconds\n"
     "  disconnect-after=S     drop the link after S seconds\n"
     "  disconnect-commands=N  drop the link after N commands\n"

@@ -4,7 +4,9 @@
 // is reproducible.
 //
 //   drop=P                 drop each byte the machine sends with probability P
+//                          (GRBL and arm lines, Modbus reply frames)
 //   corrupt=P              flip one bit of each byte sent with probability P
+//                          (Modbus TCP: MBAP header and function code only)
 //   delay=MS               hold every reply back by MS milliseconds
 //   disconnect-after=S     drop the link after S seconds of machine uptime
 //   disconnect-commands=N  drop the link after N commands

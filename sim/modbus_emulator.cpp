@@ -12,19 +12,24 @@
 #include <cerrno>
 #include <chrono>
 #include <cstring>
+#include <functional>
 #include <optional>
 #include <thread>
 #include <utility>
 #include <vector>
 
 #include "drivers/errors.hpp"
+#include "sim/emulator_link.hpp"
 #include "sim/pty.hpp"
 
-// Why drop= and corrupt= are not applied here: libmodbus writes each reply
-// straight to the descriptor from modbus_reply(), so damaging bytes would need
-// a relay between libmodbus and the link. The GRBL and arm emulators, which
-// own their byte streams, apply them; a Modbus client sees their effect as a
-// CRC error or a timeout, which silence= and delay= already exercise.
+// Replies take a detour so that drop= and corrupt= can damage them:
+//
+//   link fd --request--> modbus_receive (libmodbus reads the link itself)
+//   modbus_reply --> reply_in_ ==socketpair==> reply_out_ --> ByteFaults --> link fd
+//
+// libmodbus writes a whole frame (with its CRC, or its MBAP header) with one
+// send()/write(), so the emulator reads back exactly the bytes it was told
+// were sent.
 
 namespace lamina::sim {
 
@@ -59,9 +64,15 @@ public:
         map_(options.map),
         log_(std::move(log)),
         stop_(stop),
-        control_(options.control ? options.control : std::make_shared<ModbusEmulatorControl>()) {}
+        control_(options.control ? options.control : std::make_shared<ModbusEmulatorControl>()),
+        byte_faults_(options.faults, options.seed ^ 0x5bd1e995ull),
+        link_faults_(options.faults, options.time_scale) {}
 
-  ~ModbusEmulator() { take_link_down(); }
+  ~ModbusEmulator() {
+    take_link_down();
+    for (int fd : {reply_in_, reply_out_})
+      if (fd >= 0) ::close(fd);
+  }
 
   drivers::Result<void> run() {
     if (auto valid = map_.validate(); !valid) return valid;
@@ -69,7 +80,6 @@ public:
     if (auto r = make_context(); !r) return r;
     if (auto r = bring_link_up(); !r) return r;
     if (options_.on_ready) options_.on_ready(endpoint());
-    started_ = Clock::now();
 
     while (!stop_.load()) {
       apply_link_faults();
@@ -99,6 +109,11 @@ private:
     modbus_set_error_recovery(raw, MODBUS_ERROR_RECOVERY_NONE);
     modbus_set_byte_timeout(raw, 0, 200000);
     header_length_ = modbus_get_header_length(raw);
+
+    int pair[2];
+    if (::socketpair(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0, pair) != 0) return os_error("socketpair for replies");
+    reply_in_ = pair[0];
+    reply_out_ = pair[1];
 
     const int hold_begin = map_.holding_begin();
     const int in_begin = map_.input_begin();
@@ -162,37 +177,23 @@ private:
 
   bool faults_on() const noexcept { return control_->faults_enabled.load(); }
 
-  /// Machine time since start-up, s (real time times time_scale).
-  double uptime_s(Clock::time_point now) const {
-    return std::chrono::duration<double>(now - started_).count() * options_.time_scale;
-  }
-
   void apply_link_faults() {
     const auto now = Clock::now();
-    const auto& f = options_.faults;
-    if (link_up_ && !disconnected_once_ && faults_on()) {
-      const bool by_time = f.disconnect_after_s && uptime_s(now) >= *f.disconnect_after_s;
-      const bool by_commands = f.disconnect_after_commands && control_->commands.load() >= *f.disconnect_after_commands;
-      if (by_time || by_commands) {
-        log_->info("modbus emulator: fault: link down ({})", by_time ? "disconnect-after" : "disconnect-commands");
-        disconnected_once_ = true;
-        down_since_ = now;
-        ++control_->disconnects;
-        take_link_down();
-        return;
-      }
+    if (link_up_) {
+      const char* why = link_faults_.due_down(now, control_->commands.load(), faults_on());
+      if (!why) return;
+      log_->info("modbus emulator: fault: link down ({})", why);
+      link_faults_.went_down(now);
+      ++control_->disconnects;
+      take_link_down();
+      return;
     }
-    if (!link_up_ && disconnected_once_) {
-      const bool cleared = !faults_on();
-      const bool timed = f.reconnect_after_s &&
-                         std::chrono::duration<double>(now - down_since_).count() * options_.time_scale >= *f.reconnect_after_s;
-      if (cleared || timed) {
-        if (auto r = bring_link_up(); r) {
-          log_->info("modbus emulator: link back up on {}", endpoint());
-        } else {
-          log_->warn("modbus emulator: cannot bring the link back: {}", r.error().message);
-        }
-      }
+    if (!link_faults_.due_up(now, faults_on())) return;
+    if (auto r = bring_link_up(); r) {
+      log_->info("modbus emulator: link back up on {}", endpoint());
+    } else {
+      log_->warn("modbus emulator: cannot bring the link back: {}", r.error().message);
+      link_faults_.retry_later(now);
     }
   }
 
@@ -277,8 +278,8 @@ private:
     if (faults_on() && f.modbus_exception_every && requests % *f.modbus_exception_every == 0) {
       log_->debug("modbus emulator: fault: exception 4 on request {}", requests);
       ++control_->exceptions;
-      modbus_reply_exception(ctx_.get(), req, MODBUS_EXCEPTION_SLAVE_OR_SERVER_FAILURE);
-      return true;
+      return send_reply(fd, [&] { return modbus_reply_exception(ctx_.get(), req, MODBUS_EXCEPTION_SLAVE_OR_SERVER_FAILURE); }) ||
+             options_.transport == ModbusTransport::rtu;
     }
 
     const auto now = Clock::now();
@@ -287,13 +288,12 @@ private:
       const bool motion_command = *command != map_.command_stop && *command != map_.command_clear_alarm;
       if (motion_command && motion_) {
         ++control_->exceptions;
-        modbus_reply_exception(ctx_.get(), req, MODBUS_EXCEPTION_SLAVE_OR_SERVER_BUSY);
-        return true;
+        return send_reply(fd, [&] { return modbus_reply_exception(ctx_.get(), req, MODBUS_EXCEPTION_SLAVE_OR_SERVER_BUSY); }) ||
+               options_.transport == ModbusTransport::rtu;
       }
     }
     refresh_inputs(now);
-    if (modbus_reply(ctx_.get(), req, len, mapping_.get()) < 0) {
-      log_->debug("modbus emulator: reply failed: {}", modbus_strerror(errno));
+    if (!send_reply(fd, [&] { return modbus_reply(ctx_.get(), req, len, mapping_.get()); })) {
       return options_.transport == ModbusTransport::rtu;
     }
     take_command(now);
@@ -302,6 +302,70 @@ private:
   }
 
   void tcflush_quiet() noexcept { modbus_flush(ctx_.get()); }
+
+  /// Has libmodbus build a reply (`build`: modbus_reply or
+  /// modbus_reply_exception) into the socket pair, damages it as drop= and
+  /// corrupt= say, and writes it to `fd`. False when the reply could not be
+  /// built or written.
+  bool send_reply(int fd, const std::function<int()>& build) {
+    modbus_set_socket(ctx_.get(), reply_in_);
+    const int sent = build();
+    modbus_set_socket(ctx_.get(), fd);
+    if (sent < 0) {
+      log_->debug("modbus emulator: reply failed: {}", modbus_strerror(errno));
+      char rest[MODBUS_TCP_MAX_ADU_LENGTH];  // a part written before the failure is not sent later
+      while (::recv(reply_out_, rest, sizeof rest, MSG_DONTWAIT) > 0) {
+      }
+      return false;
+    }
+    std::string frame(static_cast<std::size_t>(sent), '\0');
+    for (std::size_t got = 0; got < frame.size();) {  // already in the pair's buffer: never blocks
+      const auto n = ::recv(reply_out_, frame.data() + got, frame.size() - got, 0);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) return false;
+      got += static_cast<std::size_t>(n);
+    }
+    if (faults_on() && byte_faults_.active()) {
+      // TCP: only the MBAP header and the function code may be corrupted.
+      const std::size_t corruptible = options_.transport == ModbusTransport::tcp
+                                          ? static_cast<std::size_t>(header_length_) + 1
+                                          : std::string::npos;
+      const auto dropped = byte_faults_.dropped(), corrupted = byte_faults_.corrupted();
+      if (byte_faults_.apply(frame, corruptible) > 0) {
+        ++control_->damaged_replies;
+        control_->dropped_bytes += byte_faults_.dropped() - dropped;
+        control_->corrupted_bytes += byte_faults_.corrupted() - corrupted;
+        log_->debug("modbus emulator: fault: reply {} damaged ({} dropped, {} corrupted)", control_->requests.load(),
+                    byte_faults_.dropped() - dropped, byte_faults_.corrupted() - corrupted);
+      }
+    }
+    return write_all(fd, frame);
+  }
+
+  /// Writes all of `bytes` to the link; false when it failed (a closed TCP
+  /// client, or a pty no one reads for 200 ms).
+  bool write_all(int fd, const std::string& bytes) {
+    std::size_t done = 0;
+    int stalls = 0;
+    while (done < bytes.size()) {
+      const auto n = options_.transport == ModbusTransport::tcp
+                         ? ::send(fd, bytes.data() + done, bytes.size() - done, MSG_NOSIGNAL)
+                         : ::write(fd, bytes.data() + done, bytes.size() - done);
+      if (n > 0) {
+        done += static_cast<std::size_t>(n);
+        continue;
+      }
+      if (n < 0 && errno == EINTR) continue;
+      if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK) && ++stalls <= 4) {
+        pollfd p{fd, POLLOUT, 0};
+        ::poll(&p, 1, 50);
+        continue;
+      }
+      log_->debug("modbus emulator: reply not written: {}", n < 0 ? std::strerror(errno) : "no progress");
+      return false;
+    }
+    return true;
+  }
 
   void sleep_checking_stop(double ms) {
     const auto until = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double, std::milli>(ms));
@@ -469,10 +533,14 @@ private:
   std::shared_ptr<spdlog::logger> log_;
   const std::atomic<bool>& stop_;
   std::shared_ptr<ModbusEmulatorControl> control_;
+  ByteFaults byte_faults_;
+  LinkFaultSchedule link_faults_;
 
   std::unique_ptr<modbus_t, ContextDeleter> ctx_;
   std::unique_ptr<modbus_mapping_t, MappingDeleter> mapping_;
   int header_length_ = 0;
+  int reply_in_ = -1;   ///< libmodbus writes replies here ...
+  int reply_out_ = -1;  ///< ... and the emulator reads them back here
 
   // Link.
   bool link_up_ = false;
@@ -480,9 +548,6 @@ private:
   int bound_port_ = 0;
   std::vector<int> clients_;
   std::optional<Pty> pty_;
-  bool disconnected_once_ = false;
-  Clock::time_point started_ = Clock::now();
-  Clock::time_point down_since_{};
 
   // Machine state as the registers show it.
   std::optional<Motion> motion_;

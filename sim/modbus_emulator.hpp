@@ -20,7 +20,14 @@
 // disconnect-commands=N (the link goes away: sockets closed and the listener
 // removed, or the pty and its link removed), reconnect-after=S (comes back on
 // the same port / link path). miss= and false-touch= act in the Machine.
-// drop= and corrupt= are not applied to Modbus frames (see the .cpp).
+// drop=P and corrupt=P damage the reply frames, seeded by `seed`: every
+// reply goes from libmodbus through a socket pair to the emulator, which
+// damages its bytes and writes them to the link. RTU: any byte may be
+// dropped or corrupted (the client sees a CRC error, a wrong unit, or a
+// short frame and a timeout). TCP: any byte may be dropped (a short reply:
+// a timeout, or a misframed one); corruption hits only the MBAP header and
+// the function code, the bytes a Modbus/TCP client can check, since on a
+// real network TCP's checksum guards the payload.
 
 #include <atomic>
 #include <cstdint>
@@ -47,6 +54,9 @@ struct ModbusEmulatorControl {
   std::atomic<std::uint64_t> commands{0};   ///< command-register writes taken
   std::atomic<std::uint64_t> exceptions{0}; ///< exception replies sent
   std::atomic<std::uint64_t> disconnects{0};
+  std::atomic<std::uint64_t> dropped_bytes{0};    ///< reply bytes dropped by drop=
+  std::atomic<std::uint64_t> corrupted_bytes{0};  ///< reply bytes corrupted by corrupt=
+  std::atomic<std::uint64_t> damaged_replies{0};  ///< replies with at least one damaged byte
   std::atomic<bool> listening{false};       ///< the link is up (false while disconnected)
   std::atomic<int> port{0};                 ///< TCP port actually bound (useful with port 0)
 };
@@ -62,7 +72,7 @@ struct ModbusEmulatorOptions {
   drivers::ModbusRegisterMap map;   ///< default: DESIGN.md section 4.5
   FaultSpec faults;
   double time_scale = 1.0;          ///< machine time runs this many times faster than real time
-  std::uint64_t seed = 1;
+  std::uint64_t seed = 1;           ///< seeds drop= and corrupt=
   /// Called once on the emulator thread when the link is first up, with
   /// "HOST:PORT" (tcp, the bound port) or the link path (rtu). Must not block.
   std::function<void(const std::string& endpoint)> on_ready;

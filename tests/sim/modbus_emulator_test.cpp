@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdint>
 #include <thread>
+#include <vector>
 #include <unistd.h>
 
 #include "tests/sim/modbus_emulator_fixture.hpp"
@@ -357,6 +358,129 @@ TEST(ModbusEmulator, ServesRtuOnAPtyLinkForItsUnitOnly) {
   std::uint16_t regs[15];
   EXPECT_EQ(modbus_read_input_registers(c.ctx, 0, 15, regs), -1);
   EXPECT_EQ(errno, ETIMEDOUT);
+}
+
+// ----- drop= and corrupt= on the reply frames ------------------------------------
+
+/// What a plain libmodbus client makes of `reads` reads of the 15 input
+/// registers: 0 for a good reply (whose values must equal `clean`), else the
+/// errno; after a failure the client flushes, as a Modbus master does.
+std::vector<int> read_outcomes(Client& c, int reads, const std::array<std::uint16_t, 15>& clean) {
+  std::vector<int> outcomes;
+  for (int i = 0; i < reads; ++i) {
+    std::array<std::uint16_t, 15> r{};
+    if (modbus_read_input_registers(c.ctx, 0, 15, r.data()) == 15) {
+      EXPECT_EQ(r, clean) << "read " << i << ": a reply taken as good carries damaged values";
+      outcomes.push_back(0);
+    } else {
+      outcomes.push_back(errno);
+      modbus_flush(c.ctx);
+    }
+  }
+  return outcomes;
+}
+
+sim::ModbusEmulatorOptions rtu_options(const std::string& link, const char* faults, std::uint64_t seed) {
+  sim::ModbusEmulatorOptions o;
+  o.transport = sim::ModbusTransport::rtu;
+  o.pty_link = link;
+  o.time_scale = 50;
+  o.faults = sim::parse_fault_spec(faults);
+  o.seed = seed;
+  return o;
+}
+
+/// The 15 input registers with faults off (the emulator idles: they do not change).
+std::array<std::uint16_t, 15> clean_inputs(test::EmulatorThread& emu, Client& c) {
+  emu.control().faults_enabled = false;
+  auto clean = c.inputs();
+  emu.control().faults_enabled = true;
+  return clean;
+}
+
+/// Runs an RTU emulator with `faults` and `seed`, reads 120 times; the outcomes.
+std::vector<int> rtu_outcomes(const char* faults, std::uint64_t seed, std::uint64_t* damaged) {
+  const std::string link = "/tmp/lamina-modbus-faults-" + std::to_string(::getpid()) + "-" + std::to_string(seed);
+  test::EmulatorThread emu(rtu_options(link, faults, seed));
+  EXPECT_TRUE(emu.up()) << emu.error().value_or("not up");
+  Client c(modbus_new_rtu(link.c_str(), 115200, 'N', 8, 1));
+  modbus_set_slave(c.ctx, 1);
+  EXPECT_TRUE(c.connect()) << modbus_strerror(errno);
+  modbus_set_response_timeout(c.ctx, 1, 0);    // a loaded machine never times a good reply out
+  modbus_set_byte_timeout(c.ctx, 0, 50000);    // a frame cut short: given up 50 ms after its last byte
+  const auto clean = clean_inputs(emu, c);
+  const auto before = emu.control().damaged_replies.load();
+  auto outcomes = read_outcomes(c, 120, clean);
+  *damaged = emu.control().damaged_replies - before;
+  return outcomes;
+}
+
+TEST(ModbusEmulator, RtuCorruptedRepliesFailAtTheClientAndTheSeedFixesWhich) {
+  std::uint64_t damaged = 0;
+  const auto outcomes = rtu_outcomes("corrupt=0.01", 7, &damaged);
+  int crc = 0, failed = 0;
+  for (int e : outcomes) {
+    if (e != 0) ++failed;
+    if (e == EMBBADCRC) ++crc;
+  }
+  // A reply is 35 bytes: about 30 % of them carry a flipped bit.
+  EXPECT_GT(damaged, 10u);
+  // CRC-16 catches every single-bit flip: each damaged reply fails at the
+  // client (a CRC error, or a wrong unit id, or a frame cut short), and no
+  // clean one does.
+  EXPECT_EQ(static_cast<std::uint64_t>(failed), damaged);
+  EXPECT_GT(crc, 0);
+  ::testing::Test::RecordProperty("damaged_replies", std::to_string(damaged));
+  ::testing::Test::RecordProperty("crc_errors", std::to_string(crc));
+  // Seeded: the same seed damages the same replies the same way; another does not.
+  std::uint64_t again_damaged = 0, other_damaged = 0;
+  EXPECT_EQ(rtu_outcomes("corrupt=0.01", 7, &again_damaged), outcomes);
+  EXPECT_EQ(again_damaged, damaged);
+  EXPECT_NE(rtu_outcomes("corrupt=0.01", 8, &other_damaged), outcomes);
+}
+
+TEST(ModbusEmulator, RtuDroppedBytesCutFramesShort) {
+  std::uint64_t damaged = 0;
+  const auto outcomes = rtu_outcomes("drop=0.01", 3, &damaged);
+  int failed = 0;
+  for (int e : outcomes) failed += e != 0;
+  EXPECT_GT(damaged, 10u);
+  EXPECT_EQ(static_cast<std::uint64_t>(failed), damaged);
+  ::testing::Test::RecordProperty("damaged_replies", std::to_string(damaged));
+}
+
+TEST(ModbusEmulator, TcpDamagedRepliesAreMalformedOrShortNeverWrongValues) {
+  auto o = tcp_options();
+  o.faults = sim::parse_fault_spec("drop=0.004,corrupt=0.03");
+  o.seed = 5;
+  test::EmulatorThread emu(o);
+  ASSERT_TRUE(emu.up());
+  Client c(modbus_new_tcp("127.0.0.1", emu.port()));
+  ASSERT_TRUE(c.connect());
+  modbus_set_response_timeout(c.ctx, 1, 0);
+  modbus_set_byte_timeout(c.ctx, 0, 50000);
+  const auto clean = clean_inputs(emu, c);
+  const auto outcomes = read_outcomes(c, 150, clean);  // values of good replies checked inside
+  int failed = 0, timeouts = 0, malformed = 0;
+  for (int e : outcomes) {
+    failed += e != 0;
+    timeouts += e == ETIMEDOUT;
+    malformed += e != 0 && e != ETIMEDOUT;
+  }
+  const auto& control = emu.control();
+  EXPECT_GT(control.dropped_bytes, 0u);
+  EXPECT_GT(control.corrupted_bytes, 0u);
+  EXPECT_GT(timeouts, 0) << "a dropped byte leaves the reply short";
+  EXPECT_GT(malformed, 0) << "a flipped header bit makes the reply malformed";
+  // A flip in a field libmodbus does not check (the MBAP length) passes
+  // unnoticed, with the values intact: at most every damaged reply fails.
+  EXPECT_LE(static_cast<std::uint64_t>(failed), control.damaged_replies.load());
+  ::testing::Test::RecordProperty("damaged_replies", std::to_string(control.damaged_replies.load()));
+  ::testing::Test::RecordProperty("timeouts", std::to_string(timeouts));
+  ::testing::Test::RecordProperty("malformed", std::to_string(malformed));
+  // Faults off: the link is clean again.
+  emu.control().faults_enabled = false;
+  EXPECT_EQ(c.inputs(), clean);
 }
 
 }  // namespace
