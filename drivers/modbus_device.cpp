@@ -245,6 +245,30 @@ struct ModbusDevice::Impl : std::enable_shared_from_this<ModbusDevice::Impl> {
                     retries);
   }
 
+  /// Writes a motion command (go, home) so that it is taken once. Unlike a
+  /// read or a target write it is not idempotent: when its reply is lost or
+  /// damaged the table may have taken it all the same, and even finished the
+  /// motion, so a blind retry would start it again (a probe from where it
+  /// touched: in contact). Before writing it again the status is read: a new
+  /// sequence number, "moving" or an alarm means it was taken.
+  Result<void> send_motion_command(std::uint16_t command, const std::string& what, std::uint16_t sequence0) {
+    auto backoff = options_.retry_backoff;
+    auto last = write_command(command, what, true, 0);
+    for (int attempt = 1; attempt <= options_.retries && !last; ++attempt) {
+      if (last.error().code == make_error_code(DeviceError::modbus_exception)) return last;
+      if (sleep_interruptible(backoff)) return last;
+      backoff *= 2;
+      auto in = read_inputs();
+      if (!in) return in.error();
+      if (in->sequence != sequence0 || bit(*in, map_.bit_moving) || bit(*in, map_.bit_alarm)) {
+        log_->debug("{}: {}: taken although its reply was lost", where(), what);
+        return {};
+      }
+      last = write_command(command, what, true, 0);
+    }
+    return last;
+  }
+
   bool bit(const Inputs& in, int b) const noexcept { return (in.status >> b) & 1u; }
 
   DeviceStatus to_status(const Inputs& in, DeviceState motion_state) const {
@@ -351,7 +375,7 @@ struct ModbusDevice::Impl : std::enable_shared_from_this<ModbusDevice::Impl> {
       }
     }
     const std::uint16_t command = kind == Kind::home ? map_.command_home : map_.command_go;
-    if (auto r = write_command(command, kind == Kind::home ? "home" : "go"); !r) {
+    if (auto r = send_motion_command(command, kind == Kind::home ? "home" : "go", sequence0); !r) {
       best_effort_stop();
       return r.error();
     }

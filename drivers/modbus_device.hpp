@@ -15,7 +15,9 @@
 //                                            touched (latched X/Y/Z) / missed
 //
 // Each exchange is bounded by response_timeout and retried `retries` times
-// with a doubling backoff; a broken link is reopened on the next attempt. An
+// with a doubling backoff; a broken link is reopened on the next attempt. A
+// motion command (go, home) whose reply was lost is written again only after
+// a status read shows the table did not take it (it is not idempotent). An
 // exception reply is not retried: it completes the operation with
 // DeviceError::modbus_exception and the code in the message. The envelope is
 // checked before any byte is written.

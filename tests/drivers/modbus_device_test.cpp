@@ -478,6 +478,59 @@ TEST(ModbusDevice, RtuPtyVanishesAndComesBack) {
   expect_probe_works_again(rig);
 }
 
+// ----- damaged reply frames (drop=, corrupt=): retried, and no hit is lost ----------
+
+/// Probes the sphere from `directions` through a link that damages replies.
+/// A damaged reply is retried by the driver; when every attempt of one
+/// exchange was damaged the operation fails with a clear error (timeout or
+/// protocol, never anything else) and the operator's retry of the same probe
+/// must work. Every hit must be where the sphere is: a damaged reply is never
+/// taken for a hit.
+void probe_through_damage(Rig& rig, const std::vector<Vec3>& directions) {
+  const double truth = test::k_sphere_radius_mm + test::k_stylus_radius_mm;
+  const double tolerance = 5 * k_noise_mm + sim::k_primitive_tolerance_mm;
+  auto homed = rig.home();
+  for (int attempt = 1; attempt < 4 && !homed; ++attempt) homed = rig.home();
+  ASSERT_TRUE(homed) << homed.error().message;
+  int failures = 0;
+  for (const Vec3& d : directions) {
+    auto hit = rig.probe_from(along(d, truth + 8), along(d, truth - 8));
+    for (int retry = 0; retry < 3 && !hit; ++retry) {
+      ++failures;
+      const auto code = hit.error().code;
+      EXPECT_TRUE(code == drivers::make_error_code(DeviceError::timeout) ||
+                  code == drivers::make_error_code(DeviceError::protocol))
+          << hit.error().message;
+      EXPECT_FALSE(hit.error().message.empty());
+      hit = rig.probe_from(along(d, truth + 8), along(d, truth - 8));
+    }
+    ASSERT_TRUE(hit) << hit.error().message;
+    ASSERT_TRUE(hit->touched);
+    EXPECT_LT(distance(hit->position, along(d, truth)), tolerance)
+        << "hit " << hit->position.x << "," << hit->position.y << "," << hit->position.z;
+  }
+  const auto& control = rig.emulator().control();
+  EXPECT_GT(control.damaged_replies, 10u) << "the fault hardly acted: the test proves nothing";
+  ::testing::Test::RecordProperty("damaged_replies", std::to_string(control.damaged_replies.load()));
+  ::testing::Test::RecordProperty("failed_operations", std::to_string(failures));
+  ::testing::Test::RecordProperty("requests", std::to_string(control.requests.load()));
+}
+
+TEST(ModbusDevice, RtuCorruptedRepliesAreRetriedAndNoHitIsLost) {
+  const auto link = pty_link("rtu-corrupt");
+  Rig rig(rtu_emulator(link, sim::parse_fault_spec("corrupt=0.003")), rtu_device(link), noisy_machine());
+  ASSERT_TRUE(rig.emulator().up()) << rig.emulator().error().value_or("");
+  ASSERT_TRUE(rig.open());
+  probe_through_damage(rig, many_directions());
+}
+
+TEST(ModbusDevice, TcpDroppedAndCorruptedBytesAreRetriedAndNoHitIsLost) {
+  Rig rig(tcp_emulator(sim::parse_fault_spec("drop=0.002,corrupt=0.01")), tcp_device(), noisy_machine());
+  ASSERT_TRUE(rig.emulator().up());
+  ASSERT_TRUE(rig.open());
+  probe_through_damage(rig, many_directions());
+}
+
 // ----- a Modbus server that is not ours: python3-pymodbus ----------------------------
 
 class PymodbusTable {
