@@ -133,17 +133,30 @@ std::vector<std::vector<Vec3>> section_contours(const Machine& machine, double z
 
 namespace {
 
-/// The ball centre the operator holds against the surface near section point p.
-Vec3 ball_centre(const Part& part, const Vec3& p, const Vec3& outward, double radius) {
-  double d = radius;
-  Vec3 c = p;
-  for (int i = 0; i < 6; ++i) {
-    c = {p.x + outward.x * d, p.y + outward.y * d, p.z};
-    const double gap = radius - part.distance(c);
-    if (std::abs(gap) < 1e-6) break;
-    d += gap;
+/// The ball centre the operator holds against the surface near section point
+/// p: c = p + outward * d with the part's distance at c equal to `radius`
+/// (to 1e-7 mm), found by secant steps on d from `guess` (the previous
+/// point's d: neighbours differ little). The distance is the probe tree's
+/// (plain code, no CGAL): this runs for every point of every level.
+/// Yields c and its d.
+std::pair<Vec3, double> ball_centre(const Part& part, const Vec3& p, const Vec3& outward, double radius, double guess) {
+  const ProbeTree& tree = part.probe_tree();
+  auto at = [&](double d) { return Vec3{p.x + outward.x * d, p.y + outward.y * d, p.z}; };
+  auto gap = [&](double d) { return tree.distance(at(d)) - radius; };
+  double d0 = guess > 0 ? guess : radius;
+  double g0 = gap(d0);
+  if (std::abs(g0) < 1e-7) return {at(d0), d0};
+  double d1 = d0 - g0;  // a first step as if the surface normal lay in the plane
+  for (int i = 0; i < 30; ++i) {
+    const double g1 = gap(d1);
+    if (std::abs(g1) < 1e-7) break;
+    const double slope = (g1 - g0) / (d1 - d0);
+    const double next = slope > 1e-3 ? d1 - g1 / slope : d1 - g1;  // flat or wrong-way slope: plain step
+    d0 = d1;
+    g0 = g1;
+    d1 = next > 0 ? next : d1 / 2;  // never behind the section point
   }
-  return c;
+  return {at(d1), d1};
 }
 
 class Operator {
@@ -180,30 +193,41 @@ public:
   void link_faults() { apply_link_faults(link_, link_faults_, *control_, *log_, "arm emulator"); }
 
 private:
+  /// Every level is cut and its ball path found before the link comes up:
+  /// done while streaming, a level's planning would stall the 100 Hz stream
+  /// (a reader takes a 200 ms gap for a dropout).
   void plan() {
-    const auto& part = machine_.part();
-    const double radius = machine_.options().stylus_radius_mm;
     for (double z = options_.from_z_mm; z <= options_.to_z_mm + 1e-9; z += options_.step_z_mm) {
       Level level;
       level.z = z;
-      if (part) {
-        for (auto& loop : slice(part->mesh(), z)) {
-          Path path;
-          for (auto& [p, n] : loop) path.points.push_back(ball_centre(*part, {p.x, p.y, z}, n, radius));
-          path.points.push_back(path.points.front());
-          double s = 0;
-          for (std::size_t i = 0; i < path.points.size(); ++i) {
-            if (i) s += length(path.points[i - 1], path.points[i]);
-            path.arc.push_back(s);
-          }
-          level.paths.push_back(std::move(path));
-        }
-      }
+      plan_level(level);
       levels_.push_back(std::move(level));
     }
     const auto& env = machine_.options().envelope;
     rest_ = {(env.min.x + env.max.x) / 2, (env.min.y + env.max.y) / 2, env.max.z};
     log_->info("arm emulator: {} level(s) planned", levels_.size());
+  }
+
+  void plan_level(Level& level) const {
+    const auto& part = machine_.part();
+    if (!part) return;
+    const double radius = machine_.options().stylus_radius_mm;
+    for (auto& loop : slice(part->mesh(), level.z)) {
+      Path path;
+      double d = 0;
+      for (auto& [p, n] : loop) {
+        auto [centre, offset] = ball_centre(*part, {p.x, p.y, level.z}, n, radius, d);
+        path.points.push_back(centre);
+        d = offset;
+      }
+      path.points.push_back(path.points.front());
+      double s = 0;
+      for (std::size_t i = 0; i < path.points.size(); ++i) {
+        if (i) s += length(path.points[i - 1], path.points[i]);
+        path.arc.push_back(s);
+      }
+      level.paths.push_back(std::move(path));
+    }
   }
 
   void connected() {

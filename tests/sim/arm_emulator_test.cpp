@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <future>
 #include <thread>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <spdlog/sinks/null_sink.h>
@@ -47,39 +48,42 @@ TEST(ArmEmulator, SectionsOfASphereAreCirclesOfTheRightRadius) {
   EXPECT_TRUE(section_contours(*machine, 60).empty());
 }
 
-TEST(ArmEmulator, TheOperatorTracesEachLevelWithTheBallOnTheSurface) {
-  auto machine = sphere_machine();
+/// What a reader of the arm's stream got, up to "# trace done".
+struct Trace {
+  std::vector<drivers::ArmSample> samples;
+  int messages = 0, bad = 0;
+  bool done = false;
+};
+
+/// Runs the arm emulator with `o` on a real pty and reads its stream raw.
+Trace read_trace(Machine& machine, ArmEmulatorOptions o) {
   const std::string link = std::filesystem::temp_directory_path() / ("lamina-arm-" + std::to_string(::getpid()));
-  ArmEmulatorOptions o;
   o.pty_link = link;
-  o.from_z_mm = 10;
-  o.to_z_mm = 40;
-  o.step_z_mm = 15;  // levels 10, 25, 40
-  o.time_scale = 20;
-  o.hand_speed_mm_per_s = 100;  // 1 mm per sample: presses every other sample
   std::promise<void> ready;
   o.on_ready = [&](const std::string&) { ready.set_value(); };
   std::atomic<bool> stop{false};
   std::thread thread([&] {
     auto log = std::make_shared<spdlog::logger>("arm", std::make_shared<spdlog::sinks::null_sink_mt>());
-    (void)run_arm_emulator(*machine, o, log, stop);
+    (void)run_arm_emulator(machine, o, log, stop);
   });
-  ASSERT_EQ(ready.get_future().wait_for(10s), std::future_status::ready);
-
+  Trace trace;
+  if (ready.get_future().wait_for(10s) != std::future_status::ready) {
+    ADD_FAILURE() << "the arm emulator never came up";
+    stop = true;
+    thread.join();
+    return trace;
+  }
   const int fd = ::open(link.c_str(), O_RDWR | O_NOCTTY);
-  ASSERT_GE(fd, 0);
+  EXPECT_GE(fd, 0);
   termios t{};
   ::tcgetattr(fd, &t);
   ::cfmakeraw(&t);
   ::tcsetattr(fd, TCSANOW, &t);
-  ASSERT_EQ(::write(fd, "\r\n", 2), 2);
+  EXPECT_EQ(::write(fd, "\r\n", 2), 2);
 
   drivers::arm::StreamParser parser;
-  int levels_ended = 0, take_points = 0, messages = 0, bad = 0;
-  double last_t = -1;
-  bool done = false;
   const auto deadline = std::chrono::steady_clock::now() + 30s;
-  while (!done && std::chrono::steady_clock::now() < deadline) {
+  while (fd >= 0 && !trace.done && std::chrono::steady_clock::now() < deadline) {
     pollfd p{fd, POLLIN, 0};
     if (::poll(&p, 1, 200) <= 0) continue;
     char buffer[1024];
@@ -91,36 +95,85 @@ TEST(ArmEmulator, TheOperatorTracesEachLevelWithTheBallOnTheSurface) {
       drivers::arm::Line line;
       const auto r = parser.parse(at, end, line);
       at += r.consumed;
-      if (r.status == drivers::arm::ParseStatus::bad) ++bad;
+      if (r.status == drivers::arm::ParseStatus::bad) ++trace.bad;
       if (r.status != drivers::arm::ParseStatus::complete) continue;
       if (line.kind == drivers::arm::LineKind::message) {
-        ++messages;
-        if (line.text == "trace done") done = true;
+        ++trace.messages;
+        if (line.text == "trace done") trace.done = true;
         continue;
       }
-      const auto& s = line.sample;
-      EXPECT_GT(s.t_ms, last_t);
-      last_t = s.t_ms;
-      if (s.buttons & drivers::arm::k_button_take_point) {
-        ++take_points;
-        // The ball centre is held at the stylus radius (1 mm) from the surface:
-        // 26 mm from the sphere's centre, give or take the hand's jitter.
-        const double r = std::hypot(s.position.x - 150, s.position.y - 150, s.position.z - 25);
-        EXPECT_NEAR(r, 26, 0.1) << "t=" << s.t_ms;
-      }
-      if (s.buttons & drivers::arm::k_button_end_of_level) ++levels_ended;
+      trace.samples.push_back(line.sample);
     }
   }
-  ::close(fd);
+  if (fd >= 0) ::close(fd);
   stop = true;
   thread.join();
-  EXPECT_TRUE(done);
-  EXPECT_EQ(bad, 0);
+  return trace;
+}
+
+TEST(ArmEmulator, TheOperatorTracesEachLevelWithTheBallOnTheSurface) {
+  auto machine = sphere_machine();
+  ArmEmulatorOptions o;
+  o.from_z_mm = 10;
+  o.to_z_mm = 40;
+  o.step_z_mm = 15;  // levels 10, 25, 40
+  o.time_scale = 20;
+  o.hand_speed_mm_per_s = 100;  // 1 mm per sample: presses every other sample
+  const Trace trace = read_trace(*machine, o);
+  int levels_ended = 0, take_points = 0;
+  double last_t = -1;
+  for (const auto& s : trace.samples) {
+    EXPECT_GT(s.t_ms, last_t);
+    last_t = s.t_ms;
+    if (s.buttons & drivers::arm::k_button_take_point) {
+      ++take_points;
+      // The ball centre is held at the stylus radius (1 mm) from the surface:
+      // 26 mm from the sphere's centre, give or take the hand's jitter.
+      const double r = std::hypot(s.position.x - 150, s.position.y - 150, s.position.z - 25);
+      EXPECT_NEAR(r, 26, 0.1) << "t=" << s.t_ms;
+    }
+    if (s.buttons & drivers::arm::k_button_end_of_level) ++levels_ended;
+  }
+  EXPECT_TRUE(trace.done);
+  EXPECT_EQ(trace.bad, 0);
   EXPECT_EQ(levels_ended, 3);
-  EXPECT_GE(messages, 1 + 3 + 1);  // ready, one per level, done
+  EXPECT_GE(trace.messages, 1 + 3 + 1);  // ready, one per level, done
   // Circumferences at the ball's height: 2 pi sqrt(26^2 - dz^2) for dz 15, 0, 15, every 2 mm.
   const double expected = (2 * 2 * M_PI * std::sqrt(26.0 * 26 - 15 * 15) + 2 * M_PI * 26) / 2.0;
   EXPECT_NEAR(take_points, expected, 8);
+}
+
+TEST(ArmEmulator, WithoutJitterEveryTracedBallTouchesThePartExactly) {
+  // Levels near the poles too, where the surface is far from upright: the
+  // ball sits well outside the section point and a fixed-step search for it
+  // falls short.
+  auto machine = sphere_machine();
+  ArmEmulatorOptions o;
+  o.from_z_mm = 0.5;
+  o.to_z_mm = 49.5;
+  o.step_z_mm = 7;  // 0.5, 7.5, ..., 49.5
+  o.time_scale = 20;
+  o.hand_speed_mm_per_s = 200;
+  o.jitter_mm = 0;
+  const Trace trace = read_trace(*machine, o);
+  EXPECT_TRUE(trace.done);
+  EXPECT_EQ(trace.bad, 0);
+  const Part& part = *machine->part();
+  double worst = 0;
+  int traced = 0;
+  for (const auto& s : trace.samples) {
+    if (s.buttons == 0) continue;  // at rest, away from the part
+    ++traced;
+    // Each path vertex is a ball centre at the stylus radius from the mesh
+    // (to 1e-7 mm); a sample between two vertices lies on their chord, up
+    // to its sagitta (about 1.5 um here) inside, and the stream prints 4
+    // decimals. A ball that falls short of the surface misses by 0.1 mm.
+    const double error = std::abs(part.distance(s.position) - 1.0);
+    worst = std::max(worst, error);
+    EXPECT_LT(error, 0.003) << "z=" << s.position.z;
+  }
+  EXPECT_GT(traced, 100);
+  ::testing::Test::RecordProperty("worst_ball_distance_error_um", std::to_string(worst * 1000));
 }
 
 }  // namespace
