@@ -10,7 +10,10 @@ namespace lamina::sim {
 const char* const k_fault_spec_help =
     "fault SPEC (comma list, seeded by --seed):\n"
     "  drop=P                 drop each byte the machine sends with probability P\n"
-    "  corrupt=P              flip one bit of each byte sent with probability P\n"
+    "                         (GRBL and arm lines, Modbus reply frames: a short frame, a timeout)\n"
+    "  corrupt=P              flip one bit of each byte sent with probability P (Modbus RTU: a CRC\n"
+    "                         error; Modbus TCP: only the MBAP header and function code, as TCP's\n"
+    "                         own checksum guards the payload)\n"
     "  delay=MS               hold every reply back by MS milliseconds\n"
     "  disconnect-after=S     drop the link after S seconds\n"
     "  disconnect-commands=N  drop the link after N commands\n"
@@ -101,6 +104,31 @@ FaultSpec parse_fault_spec(std::string_view spec) {
     found->second(faults, item, item.substr(equals + 1));
   }
   return faults;
+}
+
+ByteFaults::ByteFaults(const FaultSpec& faults, std::uint64_t seed)
+    : drop_(faults.drop_probability), corrupt_(faults.corrupt_probability), rng_(seed) {}
+
+std::size_t ByteFaults::apply(std::string& bytes, std::size_t corruptible) {
+  if (!active()) return 0;
+  std::uniform_real_distribution<double> u(0, 1);
+  std::size_t kept = 0, damaged = 0;
+  for (std::size_t i = 0; i < bytes.size(); ++i) {
+    char c = bytes[i];
+    if (drop_ > 0 && u(rng_) < drop_) {
+      ++dropped_;
+      ++damaged;
+      continue;
+    }
+    if (i < corruptible && corrupt_ > 0 && u(rng_) < corrupt_) {
+      c = static_cast<char>(c ^ (1 << (rng_() % 8)));
+      ++corrupted_;
+      ++damaged;
+    }
+    bytes[kept++] = c;
+  }
+  bytes.resize(kept);
+  return damaged;
 }
 
 }  // namespace lamina::sim
