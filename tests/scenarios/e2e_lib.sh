@@ -50,7 +50,8 @@ e2e_start_sim() {
   sim_pid=$!
   local line=
   # Up to 240 s: under ASan, loading sphere:40 (327,680 triangles) takes
-  # ~35 s, and the arm emulator then cuts every traced level (~30 s more).
+  # ~17 s of CPU, and the arm emulator then plans every traced level (~4 s
+  # more since 2026-12-14; wall time is longer on a loaded machine).
   for _ in $(seq 2400); do
     line=$(grep -a -m 1 '^lamina-sim: serving ' "$work/sim.out" 2>/dev/null)
     [ -n "$line" ] && break
