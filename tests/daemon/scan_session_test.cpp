@@ -369,11 +369,14 @@ TEST_F(ScanSessionTest, WritesTheResultsBeforeTheJournalSaysTheScanIsFinished) {
   // A kill while the ScanEnd record was being written: its torn tail is
   // dropped on restart, and the results are gone too (say the operator
   // cleared --out). The restart finishes the scan again, with the same mesh.
+  // The session goes first: until it closes the journal, the file may still
+  // end in the space reserved for more records, and cutting a byte there
+  // would not touch the ScanEnd.
+  session_.reset();
   const auto journal = dir / "journal.lj";
   std::filesystem::resize_file(journal, std::filesystem::file_size(journal) - 1);
   std::filesystem::remove(out / "mesh.ply");
   std::filesystem::remove(out / "report.json");
-  session_.reset();
   record_ = std::make_shared<ScanRecord>(hub_);
   session_ = std::make_unique<ScanSession>(
       config_, ScanSessionParts{device_, make_walker_factory(config_), make_level_assembler(config_), record_, nullptr});
