@@ -425,8 +425,22 @@ drivers::Result<void> Journal::append(const journal::Record& record) {
   return append(std::span<const journal::Record>(&record, 1));
 }
 
-drivers::Result<void> Journal::append(std::span<const journal::Record> records) {
+drivers::Result<void> Journal::append(std::span<const journal::Record> records) { return write(records, false); }
+
+drivers::Result<void> Journal::append_sync_owed(const journal::Record& record) {
+  return write(std::span<const journal::Record>(&record, 1), true);
+}
+
+drivers::Result<void> Journal::settle() {
+  if (!sync_owed_) return {};
+  return sync();
+}
+
+drivers::Result<void> Journal::write(std::span<const journal::Record> records, bool owe) {
   if (records.empty()) return {};
+  // An owed fsync goes first, so nothing written after a level end is on
+  // the disk before that level end is.
+  if (auto settled = settle(); !settled) return settled;
   buffer_.clear();
   bool boundary = false;
   for (const auto& record : records) {
@@ -438,18 +452,22 @@ drivers::Result<void> Journal::append(std::span<const journal::Record> records) 
   if (auto mapped = map_for(buffer_.size()); !mapped) return mapped.error();
   std::memcpy(window_ + (bytes_ - window_offset_), buffer_.data(), buffer_.size());
   bytes_ += buffer_.size();
-  if (policy_.on_record(boundary)) return sync();
+  if (policy_.on_record(boundary)) {
+    if (!owe) return sync();
+    sync_owed_ = true;
+  }
   return {};
 }
 
 drivers::Result<void> Journal::tick() {
-  if (policy_.on_tick()) return sync();
+  if (sync_owed_ || policy_.on_tick()) return sync();
   return {};
 }
 
 drivers::Result<void> Journal::sync() {
   if (::fdatasync(fd_) != 0) return io_error("cannot sync", path_, errno);
   ++syncs_;
+  sync_owed_ = false;
   policy_.synced();
   return {};
 }

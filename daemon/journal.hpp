@@ -13,7 +13,10 @@
 // survives the process (kill -9) the moment append() returns, without a
 // write(2) per hit (that system call was half the cost of a hit). The file is
 // fsynced at each level end and at least every 250 ms while records arrive
-// (FlushPolicy); that is what makes it survive a power loss.
+// (FlushPolicy); that is what makes it survive a power loss. A level end may
+// leave its fsync owed (append_sync_owed) so that the level's mesh revision is
+// published first; the owed fsync then runs at the next append(), tick() or
+// settle(), i.e. before the stylus moves on to another level.
 //
 // The writer reserves the file ahead in steps (posix_fallocate, so a full
 // disk is an error at append, not a SIGBUS) and maps one window of it at a
@@ -177,6 +180,15 @@ public:
   /// Puts several records into the file together: for hits that arrive
   /// together (an arm's burst). All are in the file when this returns.
   drivers::Result<void> append(std::span<const journal::Record> records);
+  /// Like append(), but the fsync a LevelEnd calls for is owed rather than
+  /// done: it runs first thing in the next append(), tick() or settle(). The
+  /// record is in the file (it survives kill -9) when this returns. For the
+  /// scan session, which publishes the level's mesh and then settles, so the
+  /// disk's latency is not in the time from a level's last hit to its mesh.
+  drivers::Result<void> append_sync_owed(const journal::Record& record);
+  /// Performs an owed fsync now, if any.
+  drivers::Result<void> settle();
+  bool sync_owed() const noexcept { return sync_owed_; }
   /// Syncs pending records when they are due; call it from a timer.
   drivers::Result<void> tick();
   /// fsync now.
@@ -192,6 +204,8 @@ private:
   /// Maps a window of the file that holds [bytes_, bytes_ + size), reserving
   /// file space first when the file is shorter.
   drivers::Result<void> map_for(std::size_t size);
+  /// append() and append_sync_owed(): `owe` leaves a due fsync to settle().
+  drivers::Result<void> write(std::span<const journal::Record> records, bool owe);
   void unmap() noexcept;
 
   int fd_;
@@ -202,6 +216,7 @@ private:
   std::uint64_t window_offset_ = 0;  ///< page aligned
   std::size_t window_size_ = 0;
   std::uint64_t syncs_ = 0;
+  bool sync_owed_ = false;           ///< a LevelEnd's fsync is still to do
   std::shared_ptr<spdlog::logger> log_;
   FlushPolicy policy_;
   std::vector<std::uint8_t> buffer_;

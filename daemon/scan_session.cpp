@@ -399,7 +399,8 @@ bool ScanSession::scan_level(Run& run, Level& level) {
   const bool walked = config_.scan.strategy == ScanStrategy::trace ? trace_level(run, level, finished_hits)
                                                                    : walk_level(run, level, finished_hits);
   if (!walked) return false;
-  (void)run.journal->append(journal::LevelEnd{level.id, static_cast<std::uint32_t>(level.hits.size())});
+  // The level's fsync waits until its mesh is published (settle_journal).
+  (void)run.journal->append_sync_owed(journal::LevelEnd{level.id, static_cast<std::uint32_t>(level.hits.size())});
   return true;
 }
 
@@ -713,6 +714,15 @@ void ScanSession::run_scan(Run& run) {
     parts_.record->level_done(*raw, run.skin, level.refined);
     return true;
   };
+  // The fsync a level end owes, once its mesh revision is out and before
+  // the stylus moves on; a failure is a journal fault like any other.
+  auto settle_journal = [&]() -> bool {
+    if (auto r = run.journal->settle(); !r) {
+      set_state(ScanState::fault, r.error().message);
+      return false;
+    }
+    return true;
+  };
 
   // Refines the slab below `upper_z` while the reconstruction flags it and
   // the depth allows; depth-first so each new level is probed at once.
@@ -745,7 +755,9 @@ void ScanSession::run_scan(Run& run) {
     parts_.record->refine(lower_z, upper_z, mid, reason);
     if (log) log->info("refining: {} (level z={:.3f}, depth {})", reason, mid, depth + 1);
     if (!scan_level(run, level)) return false;
-    if (add_to_skin(level)) {
+    const bool added = add_to_skin(level);
+    if (!settle_journal()) return false;
+    if (added) {
       if (!refine(lower_z, mid, depth + 1)) return false;
       if (!refine(mid, upper_z, depth + 1)) return false;
     }
@@ -763,7 +775,9 @@ void ScanSession::run_scan(Run& run) {
     Level level{static_cast<std::uint32_t>(i), z, 0, false, {}};
     if (!scan_level(run, level)) break;
     if (log) log->info("level {}/{} z={:.3f}: {} hits", i + 1, run.planned.size(), z, level.hits.size());
-    if (!add_to_skin(level)) continue;
+    const bool added = add_to_skin(level);
+    if (!settle_journal()) break;
+    if (!added) continue;
     if (previous && !refine(*previous, z, 0)) break;
     previous = z;
     const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - run.started).count();

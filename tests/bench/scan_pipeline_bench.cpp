@@ -1,17 +1,20 @@
 // The daemon's per-level pipeline, run the way ScanSession runs it when a
 // level completes (issue 6):
 //
-//   hits ─► Journal (one append per hit, LevelEnd + fsync) ─► make_level_assembler
+//   hits ─► Journal (one append per hit, LevelEnd) ─► make_level_assembler
 //   (assembly + stylus compensation) ─► Skin::add_level ─► ScanRecord::level_done
 //   (contours, mesh revision, level_done / slab / mesh events into the EventHub)
+//   ─► Journal::settle (the level end's fsync, owed until the mesh is out)
 //
 // BM_LevelToMeshRevision/<levels already in the skin>: latency from a level's
 // last hit to its mesh revision (target: at most 5 ms for a 1,000-point level),
 // early in a scan and after 500 levels, so it shows whether the cost grows with
 // the skin. The time is wall time of that window (manual time); counters split
 // it by phase (ms) and add the thread's CPU time (the machine is shared: wall
-// time includes waiting for the disk and for the CPU), and `first_get_ply_ms`
-// is what the first watcher's GET /api/v1/mesh?format=ply then costs.
+// time includes waiting for the CPU), `level_end_fsync_ms` is the fsync that
+// follows the window (before the stylus moves on, as in ScanSession), and
+// `first_get_ply_ms` is what the first watcher's GET /api/v1/mesh?format=ply
+// then costs.
 //   ./build/release/tests/bench/bench_scan_pipeline --benchmark_filter=LevelToMeshRevision
 //
 // BM_ScanPeakMemory: 1,000 levels of 1,000 hits through the same pipeline,
@@ -147,8 +150,8 @@ struct Pipeline {
     }
     const auto start = Clock::now();
     const double cpu_start = thread_cpu_s();
-    if (!journal->append(journal::LevelEnd{id, static_cast<std::uint32_t>(level.size())})) return fail("journal LevelEnd");
-    end_ms = ms_since(start);
+    if (!journal->append_sync_owed(journal::LevelEnd{id, static_cast<std::uint32_t>(level.size())}))
+      return fail("journal LevelEnd");
     auto t = Clock::now();
     auto raw = assembler(z, level, error);
     if (!raw) return false;
@@ -164,6 +167,10 @@ struct Pipeline {
     publish_ms = ms_since(t);
     total_ms = ms_since(start);
     cpu_ms = (thread_cpu_s() - cpu_start) * 1e3;
+    t = Clock::now();
+    if (!journal->sync_owed()) return fail("the level end owes no fsync");
+    if (!journal->settle()) return fail("journal fsync");
+    end_ms = ms_since(t);
     return true;
   }
 

@@ -328,5 +328,63 @@ TEST(Journal, ABurstOfRecordsIsWrittenTogetherAndSyncedWhenItEndsALevel) {
   EXPECT_EQ(image->records[3], journal::Record(journal::LevelEnd{0, 3}));
 }
 
+TEST(Journal, ALevelEndsFsyncCanBeOwedUntilItsMeshIsOutButNeverPastTheNextRecord) {
+  TempDir dir;
+  FakeClock clock;
+  const auto path = dir.path / "owed.journal";
+  auto journal = Journal::create(path, nullptr, FlushPolicy(clock.fn()));
+  ASSERT_TRUE(journal);
+  Journal& j = **journal;
+  ASSERT_TRUE(j.append(journal::Hit{0, 0, {1, 0, 0}, {}}));
+  ASSERT_TRUE(j.append_sync_owed(journal::LevelEnd{0, 1}));
+  EXPECT_EQ(j.syncs(), 0u);
+  EXPECT_TRUE(j.sync_owed());
+  {  // in the file already: a kill -9 now loses nothing
+    auto image = read_journal(path);
+    ASSERT_TRUE(image);
+    ASSERT_EQ(image->records.size(), 2u);
+    EXPECT_EQ(image->records[1], journal::Record(journal::LevelEnd{0, 1}));
+  }
+  ASSERT_TRUE(j.settle());
+  EXPECT_EQ(j.syncs(), 1u);
+  EXPECT_FALSE(j.sync_owed());
+  ASSERT_TRUE(j.settle());  // nothing owed: no second fsync
+  EXPECT_EQ(j.syncs(), 1u);
+
+  // Not settled: the next record syncs the level end before it is written.
+  ASSERT_TRUE(j.append_sync_owed(journal::LevelEnd{1, 0}));
+  EXPECT_EQ(j.syncs(), 1u);
+  ASSERT_TRUE(j.append(journal::LevelStart{2, 3.0}));
+  EXPECT_EQ(j.syncs(), 2u);
+  EXPECT_FALSE(j.sync_owed());
+  // ... and so does the timer, however little time has passed.
+  ASSERT_TRUE(j.append_sync_owed(journal::LevelEnd{2, 0}));
+  ASSERT_TRUE(j.tick());
+  EXPECT_EQ(j.syncs(), 3u);
+  // A hit owes nothing: append_sync_owed defers only a sync the policy asks for.
+  ASSERT_TRUE(j.append_sync_owed(journal::Hit{3, 0, {0, 0, 0}, {}}));
+  EXPECT_FALSE(j.sync_owed());
+  EXPECT_EQ(j.syncs(), 3u);
+}
+
+TEST(Journal, AJournalClosedWithAnFsyncOwedReopensWhole) {
+  TempDir dir;
+  const auto path = dir.path / "owed_close.journal";
+  std::uint64_t syncs = 0;
+  {
+    auto journal = Journal::create(path, nullptr);
+    ASSERT_TRUE(journal);
+    ASSERT_TRUE((*journal)->append_sync_owed(journal::LevelEnd{0, 0}));
+    syncs = (*journal)->syncs();
+    EXPECT_TRUE((*journal)->sync_owed());
+  }
+  EXPECT_EQ(syncs, 0u);
+  Replay replay;
+  auto reopened = Journal::open(path, replay, nullptr);
+  ASSERT_TRUE(reopened);
+  ASSERT_EQ(replay.records.size(), 1u);
+  EXPECT_EQ(replay.truncated_bytes, 0u);
+}
+
 }  // namespace
 }  // namespace lamina::daemon
