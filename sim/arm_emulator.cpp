@@ -159,6 +159,24 @@ std::pair<Vec3, double> ball_centre(const Part& part, const Vec3& p, const Vec3&
   return {at(d1), d1};
 }
 
+/// Whether the ball can be held at `centre` against section point `on`: the
+/// way out from `on` to `centre` runs through air. The distance is unsigned,
+/// so in a crack or slit narrower than the ball the search above lands behind
+/// the opposite wall, inside the material, still at the radius from the
+/// surface; a hand cannot put the ball there, and the operator slides over
+/// the crack's mouth instead.
+bool reachable(const Part& part, const Vec3& on, const Vec3& centre, double radius) {
+  const Vec3 out{centre.x - on.x, centre.y - on.y, centre.z - on.z};
+  const double len = std::sqrt(out.x * out.x + out.y * out.y + out.z * out.z);
+  if (len < 1e-9) return false;
+  // A thin needle from just off the surface: it leaves the section point's
+  // own face at once and touches any other wall on the way.
+  const double start = 0.01 * radius, needle = 0.001 * radius;
+  if (len <= start) return true;
+  const Vec3 from{on.x + out.x / len * start, on.y + out.y / len * start, on.z + out.z / len * start};
+  return !part.probe_tree().first_contact(from, centre, needle).has_value();
+}
+
 class Operator {
 public:
   Operator(asio::io_context& io, Machine& machine, const ArmEmulatorOptions& options,
@@ -216,10 +234,13 @@ private:
       Path path;
       double d = 0;
       for (auto& [p, n] : loop) {
-        auto [centre, offset] = ball_centre(*part, {p.x, p.y, level.z}, n, radius, d);
+        const Vec3 on{p.x, p.y, level.z};
+        auto [centre, offset] = ball_centre(*part, on, n, radius, d);
+        if (!reachable(*part, on, centre, radius)) continue;  // a crack or slit narrower than the ball
         path.points.push_back(centre);
         d = offset;
       }
+      if (path.points.size() < 3) continue;
       path.points.push_back(path.points.front());
       double s = 0;
       for (std::size_t i = 0; i < path.points.size(); ++i) {

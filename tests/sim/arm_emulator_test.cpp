@@ -7,6 +7,7 @@
 #include <termios.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -174,6 +175,40 @@ TEST(ArmEmulator, WithoutJitterEveryTracedBallTouchesThePartExactly) {
   }
   EXPECT_GT(traced, 100);
   ::testing::Test::RecordProperty("worst_ball_distance_error_um", std::to_string(worst * 1000));
+}
+
+TEST(ArmEmulator, TheBallNeverGoesIntoAGapNarrowerThanItself) {
+  // CGAL's handle at 100 mm: at z = 41.67 its section has a crack narrower
+  // than the 2 mm ball. The distance is unsigned, so a search along a crack
+  // wall's normal finds the radius again only behind the opposite wall,
+  // inside the material; those centres made the path cross itself (laminad
+  // refused the level). The operator slides over the crack's mouth instead.
+  const auto raw = Part::load(std::string(LAMINA_CGAL_MESHES) + "/handle.off");
+  const Box3 box = raw->bounding_box();
+  PartOptions po;
+  po.scale = 100 / std::max({box.max.x - box.min.x, box.max.y - box.min.y, box.max.z - box.min.z});
+  po.place = Vec3{150, 150, 0};
+  MachineOptions mo;
+  mo.require_homing = false;
+  Machine machine(Part::load(std::string(LAMINA_CGAL_MESHES) + "/handle.off", po), mo);
+  ArmEmulatorOptions o;
+  o.from_z_mm = 37.6744;
+  o.to_z_mm = 43.6744;
+  o.step_z_mm = 2;
+  o.time_scale = 20;
+  o.hand_speed_mm_per_s = 200;
+  o.jitter_mm = 0;
+  const Trace trace = read_trace(machine, o);
+  EXPECT_TRUE(trace.done);
+  const Part& part = *machine.part();
+  int traced = 0, inside = 0;
+  for (const auto& s : trace.samples) {
+    if (!(s.buttons & drivers::arm::k_button_take_point)) continue;
+    ++traced;
+    if (part.inside(s.position)) ++inside;
+  }
+  EXPECT_GT(traced, 300);  // four levels of about 200 mm, a press every 2 mm
+  EXPECT_EQ(inside, 0) << "of " << traced << " take-point presses";
 }
 
 }  // namespace
