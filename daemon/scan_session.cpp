@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <ctime>
 #include <map>
+#include <span>
 #include <tuple>
 #include <utility>
 #include <variant>
@@ -490,6 +491,46 @@ void ScanSession::leave_level(Run& run, double z, const std::vector<drivers::Vec
   else if (auto up = stylus.rise(config_.machine.clearance_z); !up) warn(up.error().message);
 }
 
+std::optional<Trace> ScanSession::next_trace(Run& run) {
+  while (true) {
+    if (!checkpoint()) return std::nullopt;
+    auto next = run.trace->next(std::chrono::milliseconds(100));
+    if (auto* t = std::get_if<Trace>(&next)) return std::move(*t);
+    if (auto* e = std::get_if<drivers::Error>(&next)) {
+      if (!fault(run, *e)) return std::nullopt;
+      run.trace->start();
+    }
+  }
+}
+
+bool ScanSession::take_trace(Run& run, Level& level, const Trace& trace, double tolerance) {
+  std::size_t off_plane = 0;
+  std::vector<journal::Record> records;
+  records.reserve(trace.points.size());
+  auto sequence = static_cast<std::uint32_t>(level.hits.size());
+  for (const auto& p : trace.points) {
+    if (std::abs(run.frame.level_of(p) - level.z) > tolerance) {
+      ++off_plane;
+      continue;
+    }
+    records.push_back(journal::Hit{level.id, sequence++, p, {0, 0, 0}});
+  }
+  // One trace's points are journaled together, before any is used.
+  if (auto r = run.journal->append(std::span<const journal::Record>(records)); !r) {
+    set_state(ScanState::fault, r.error().message);
+    return false;
+  }
+  for (const auto& record : records) level.hits.push_back(std::get<journal::Hit>(record));
+  for (std::size_t i = 0; i < trace.points.size(); ++i) parts_.record->count_probe(true);
+  if (off_plane > 0) {
+    char text[256];
+    std::snprintf(text, sizeof text, "level z=%.3f: %zu traced point(s) more than %.2f mm off the plane: ignored",
+                  level.z, off_plane, tolerance);
+    parts_.record->warning(text);
+  }
+  return true;
+}
+
 bool ScanSession::trace_level(Run& run, Level& level, std::uint64_t finished_hits) {
   // The operator holds the stylus on the level plane by hand: points within
   // a quarter of the level spacing (of this refinement depth) belong to it.
@@ -503,7 +544,6 @@ bool ScanSession::trace_level(Run& run, Level& level, std::uint64_t finished_hit
     run.trace->start();
   }
   if (parts_.log) parts_.log->info("level z={:.3f}: trace it now (points within {:.2f} mm of the plane)", level.z, tolerance);
-  std::uint32_t sequence = 0;
   char text[256];
   while (auto request = coverage.next()) {
     if (request->attempt > 1) {
@@ -516,17 +556,8 @@ bool ScanSession::trace_level(Run& run, Level& level, std::uint64_t finished_hit
                     longest->to.y, request->attempt);
       parts_.record->warning(text);
     }
-    std::optional<Trace> trace;
-    while (!trace) {
-      if (!checkpoint()) return false;
-      auto next = run.trace->next(std::chrono::milliseconds(100));
-      if (auto* t = std::get_if<Trace>(&next)) {
-        trace = std::move(*t);
-      } else if (auto* e = std::get_if<drivers::Error>(&next)) {
-        if (!fault(run, *e)) return false;
-        run.trace->start();
-      }
-    }
+    std::optional<Trace> trace = next_trace(run);
+    if (!trace) return false;
     if (trace->points.empty()) {  // "end of level" alone: nothing to trace here
       if (parts_.log) parts_.log->info("level z={:.3f}: the operator reports nothing to trace", level.z);
       break;
@@ -548,26 +579,8 @@ bool ScanSession::trace_level(Run& run, Level& level, std::uint64_t finished_hit
       parts_.record->warning(text);
       continue;
     }
-    std::size_t off_plane = 0;
-    for (const auto& p : trace->points) {
-      if (std::abs(run.frame.level_of(p) - level.z) > tolerance) {
-        ++off_plane;
-        continue;
-      }
-      journal::Hit hit{level.id, sequence++, p, {0, 0, 0}};
-      if (auto r = run.journal->append(hit); !r) {  // journaled before it is used
-        set_state(ScanState::fault, r.error().message);
-        return false;
-      }
-      level.hits.push_back(hit);
-    }
-    for (std::size_t i = 0; i < trace->points.size(); ++i) parts_.record->count_probe(true);
+    if (!take_trace(run, level, *trace, tolerance)) return false;
     parts_.record->set_hits(finished_hits + level.hits.size());
-    if (off_plane > 0) {
-      std::snprintf(text, sizeof text, "level z=%.3f: %zu traced point(s) more than %.2f mm off the plane: ignored",
-                    level.z, off_plane, tolerance);
-      parts_.record->warning(text);
-    }
     std::vector<LevelHit> hits;
     for (const auto& h : level.hits) hits.push_back({h.position, h.direction});
     coverage.traced(assemble_level(hits, level.z, run.frame, options));

@@ -115,6 +115,10 @@ private:
   bool scan_level(Run& run, Level& level);
   bool walk_level(Run& run, Level& level, std::uint64_t finished_hits);   ///< tables: probe moves
   bool trace_level(Run& run, Level& level, std::uint64_t finished_hits);  ///< arms: the operator's traces
+  /// The operator's next trace; nullopt when the scan stops instead.
+  std::optional<Trace> next_trace(Run& run);
+  /// Journals a trace's points that lie on the level's plane into `level`.
+  bool take_trace(Run& run, Level& level, const Trace& trace, double tolerance);
   bool probe_once(Run& run, const ProbeMove& move, ProbeReport& report);
   /// Out of the part the way the walker came in, or back along the trail.
   void leave_level(Run& run, double z, const std::vector<drivers::Vec3>& way);
