@@ -1,6 +1,7 @@
 #include "daemon/scan_record.hpp"
 
 #include <algorithm>
+#include <cstdio>
 #include <fstream>
 #include <utility>
 
@@ -63,6 +64,7 @@ void ScanRecord::begin_scan(const std::string& scan_id, int levels_planned) {
   skin_finished_ = false;
   implied_euler_ = 0;
   refinements_ = json::array();
+  refused_levels_ = json::array();
   mesh_.reset();
   check_.reset();
   encoded_.clear();
@@ -243,6 +245,16 @@ void ScanRecord::warning(const std::string& message) {
   hub_->publish(EventType::warning, {{"message", message}});
 }
 
+void ScanRecord::level_refused(double z, const std::string& reason) {
+  {
+    std::lock_guard lock(mutex_);
+    refused_levels_.push_back({{"z", z}, {"reason", reason}});
+  }
+  char text[64];
+  std::snprintf(text, sizeof text, "level z=%.4f: ", z);
+  warning(text + reason);
+}
+
 void ScanRecord::set_device(const std::string& device_state, std::optional<std::array<double, 3>> position) {
   std::lock_guard lock(mutex_);
   status_.device_state = device_state;
@@ -349,7 +361,7 @@ protocol::Result<json> ScanRecord::level(std::size_t index) const {
 json ScanRecord::report() const {
   std::optional<reconstruct::MeshCheck> check;
   reconstruct::SkinReport report;
-  json refinements;
+  json refinements, refused;
   protocol::StatusSnapshot status;
   json probing;
   {
@@ -361,6 +373,7 @@ json ScanRecord::report() const {
     check = check_;
     report = skin_report_locked();
     refinements = refinements_;
+    refused = refused_levels_;
     status = status_;
   }
   json j = reconstruct::skin_report_json(report, check ? &*check : nullptr);
@@ -368,6 +381,7 @@ json ScanRecord::report() const {
   j["state"] = protocol::to_string(status.state);
   j["hits"] = status.hits;
   j["refinements"] = refinements;
+  j["refused_levels"] = refused;
   j["mesh_revision"] = status.mesh_revision;
   j["probing"] = probing;
   return j;

@@ -52,6 +52,10 @@ public:
   void skin_finished(const reconstruct::Skin& skin);
   void refine(double lower_z, double upper_z, double z, const std::string& reason);
   void warning(const std::string& message);
+  /// A level whose hits could not go into the skin (assembly failed, or the
+  /// skin refused its contours): a warning, and an entry of the report's
+  /// refused_levels, so a mesh without it never passes for a whole one.
+  void level_refused(double z, const std::string& reason);
   void set_device(const std::string& device_state, std::optional<std::array<double, 3>> position);
   void set_machine_time(double elapsed_s, std::optional<double> remaining_s);
   /// One measuring probe move (a table) or one take-point press (an arm).
@@ -117,6 +121,7 @@ private:
   bool skin_finished_ = false;
   long implied_euler_ = 0;
   nlohmann::json refinements_ = nlohmann::json::array();
+  nlohmann::json refused_levels_ = nlohmann::json::array();  ///< {z, reason}
   std::shared_ptr<const reconstruct::SkinMeshSnapshot> mesh_;  ///< the current revision's pieces
   std::optional<reconstruct::MeshCheck> check_;  ///< of the finished skin
   mutable std::map<protocol::MeshFormat, protocol::EncodedMesh> encoded_;  ///< by format; entries of older revisions wait for the next GET to free them

@@ -716,11 +716,13 @@ void ScanSession::run_scan(Run& run) {
     std::string error;
     auto raw = parts_.assembler(level.z, level.hits, error);
     if (!raw) {
-      parts_.record->warning("level z=" + std::to_string(level.z) + ": " + error);
+      if (log) log->warn("level z={:.4f}: not assembled: {}", level.z, error);
+      parts_.record->level_refused(level.z, error);
       return false;
     }
     if (auto status = run.skin.add_level(*raw); !status) {
-      parts_.record->warning("level z=" + std::to_string(level.z) + " refused by the skin: " + status.error->message);
+      if (log) log->warn("level z={:.4f}: refused by the skin: {}", level.z, status.error->message);
+      parts_.record->level_refused(level.z, "refused by the skin: " + status.error->message);
       return false;
     }
     run.done[level.z] = done_level(level.hits);

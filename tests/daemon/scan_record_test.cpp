@@ -69,6 +69,26 @@ TEST(ScanRecord, ReportFollowsTheSkinLevelByLevelIncludingInsertedLevels) {
   EXPECT_EQ(got.at("topology").at("genus").get<int>(), 1);  // a tube with a bore, capped
 }
 
+// A level the skin refused is in the report, so a mesh that lacks it never
+// passes for a whole one; a new scan starts without it.
+TEST(ScanRecord, ARefusedLevelIsReportedAndWarnedAbout) {
+  Published p;
+  p.record.begin_scan("scan", 3);
+  p.add(10.0);
+  p.record.level_refused(12.5, "refused by the skin: contour 0: edges 4 and 28 cross");
+  p.add(14.0);
+  const json refused = p.record.report().at("refused_levels");
+  ASSERT_EQ(refused.size(), 1u);
+  EXPECT_DOUBLE_EQ(refused[0].at("z").get<double>(), 12.5);
+  EXPECT_NE(refused[0].at("reason").get<std::string>().find("edges 4 and 28 cross"), std::string::npos);
+  const auto warnings = p.record.status().warnings;
+  ASSERT_FALSE(warnings.empty());
+  EXPECT_NE(warnings.back().find("level z=12.5000: refused by the skin"), std::string::npos) << warnings.back();
+  EXPECT_EQ(p.record.report().at("levels").size(), 2u);
+  p.record.begin_scan("next", 3);
+  EXPECT_TRUE(p.record.report().at("refused_levels").empty());
+}
+
 // Each level is a new revision whose mesh is the skin's at that moment; bytes
 // a reader already has stay valid when the next revision lands.
 TEST(ScanRecord, EachRevisionServesTheSkinsMeshOfThatMoment) {

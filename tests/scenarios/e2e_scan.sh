@@ -153,6 +153,9 @@ if report is not None:
     empty = [z for z in planned if round(z, 6) not in found]
     check('levels', not empty, f"{len(planned) - len(empty)} of {len(planned)} planned levels have contours; "
           f"none at z = {', '.join('%g' % z for z in empty[:8])}{' ...' if len(empty) > 8 else ''}")
+    refused = report.get('refused_levels', [])
+    check('refused', not refused, f"{len(refused)} level(s) refused: " +
+          '; '.join(f"z={r['z']:g} {r['reason']}" for r in refused[:3]))
 if m is not None:
     o = m['object']
     check('part_genus', o['genus'] == genus and o['components'] == 1,
