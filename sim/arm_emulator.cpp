@@ -1,10 +1,13 @@
 #include "sim/arm_emulator.hpp"
 
 #include <boost/asio.hpp>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <unordered_map>
+#include <unordered_set>
 #include <random>
 #include <spdlog/spdlog.h>
 
@@ -177,6 +180,127 @@ bool reachable(const Part& part, const Vec3& on, const Vec3& centre, double radi
   return !part.probe_tree().first_contact(from, centre, needle).has_value();
 }
 
+/// The curve the ball centre follows on a level: the points of the plane at
+/// the stylus radius from the part. The operator's hand slides the ball
+/// along it, never through the part: where the section has a crack, a slit
+/// or a notch under an overhang the ball cannot enter, the curve passes over
+/// the mouth, and it never doubles back (a path made of one ball centre per
+/// section point, in section order, did: its passes crossed). Found by
+/// marching squares on a grid of `step`, tracked cell by cell from a seed
+/// centre, so only the cells along the curve are evaluated; each grid-edge
+/// crossing is interpolated linearly (the distance is smooth there: about
+/// 0.3 um off for a 0.25 mm step on a 26 mm sphere).
+class BallCurveTracker {
+public:
+  BallCurveTracker(const ProbeTree& tree, double z, double radius, double step)
+      : tree_(tree), z_(z), radius_(radius), step_(step) {}
+
+  /// The closed curve through the crossed cell nearest `seed`, in order with
+  /// the part on its left, first point repeated last; empty when that curve
+  /// was tracked already or does not close within `max_cells`.
+  std::vector<Vec3> track(const Vec3& seed, std::size_t max_cells) {
+    const long i0 = static_cast<long>(std::floor(seed.x / step_));
+    const long j0 = static_cast<long>(std::floor(seed.y / step_));
+    for (long r = 0; r <= 1; ++r)
+      for (long di = -r; di <= r; ++di)
+        for (long dj = -r; dj <= r; ++dj) {
+          if (std::max(std::labs(di), std::labs(dj)) != r) continue;
+          const long i = i0 + di, j = j0 + dj;
+          for (int e = 0; e < 4; ++e)
+            if (entry(i, j, e)) return follow(i, j, e, max_cells);
+        }
+    return {};
+  }
+
+private:
+  static std::uint64_t key(long i, long j) {
+    return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(i)) << 32) | static_cast<std::uint32_t>(j);
+  }
+  /// Distance minus radius at grid corner (i, j).
+  double value(long i, long j) {
+    const auto [it, added] = corners_.try_emplace(key(i, j), 0.0);
+    if (added) it->second = tree_.distance({static_cast<double>(i) * step_, static_cast<double>(j) * step_, z_}) - radius_;
+    return it->second;
+  }
+  /// Corner k of cell (i, j), counter-clockwise from the lower left; edge k
+  /// runs from corner k to corner k + 1.
+  static void corner(long i, long j, int k, long& ci, long& cj) {
+    ci = i + (k == 1 || k == 2);
+    cj = j + (k >= 2);
+  }
+  bool negative(long i, long j, int k) {
+    long ci, cj;
+    corner(i, j, k, ci, cj);
+    return value(ci, cj) < 0;
+  }
+  /// The curve enters cell (i, j) through edge e (with the near side, below
+  /// the radius, on its left) and that crossing is not on a tracked curve.
+  bool entry(long i, long j, int e) {
+    return negative(i, j, e) && !negative(i, j, (e + 1) % 4) && !used_.count(edge_key(i, j, e));
+  }
+  /// A grid edge's own key, the same from both cells that share it.
+  static std::uint64_t edge_key(long i, long j, int e) {
+    switch (e) {
+      case 0: return key(i, j) * 2;
+      case 1: return key(i + 1, j) * 2 + 1;
+      case 2: return key(i, j + 1) * 2;
+      default: return key(i, j) * 2 + 1;
+    }
+  }
+  Vec3 crossing(long i, long j, int e) {
+    long ai, aj, bi, bj;
+    corner(i, j, e, ai, aj);
+    corner(i, j, (e + 1) % 4, bi, bj);
+    const double fa = value(ai, aj), fb = value(bi, bj);
+    const double t = fa / (fa - fb);
+    return {(static_cast<double>(ai) + t * static_cast<double>(bi - ai)) * step_,
+            (static_cast<double>(aj) + t * static_cast<double>(bj - aj)) * step_, z_};
+  }
+  /// The edge the curve leaves cell (i, j) by, having entered through e.
+  int exit_of(long i, long j, int e) {
+    bool neg[4];
+    for (int k = 0; k < 4; ++k) neg[k] = negative(i, j, k);
+    int exits = 0, exit = -1;
+    for (int k = 0; k < 4; ++k)
+      if (!neg[k] && neg[(k + 1) % 4]) ++exits, exit = k;
+    if (exits == 1) return exit;
+    // A saddle: the mean of the corners says whether the near corners join.
+    double mean = 0;
+    for (int k = 0; k < 4; ++k) {
+      long ci, cj;
+      corner(i, j, k, ci, cj);
+      mean += value(ci, cj) / 4;
+    }
+    return mean < 0 ? (e + 1) % 4 : (e + 3) % 4;
+  }
+  std::vector<Vec3> follow(long i, long j, int e, std::size_t max_cells) {
+    const long si = i, sj = j;
+    const int se = e;
+    std::vector<Vec3> curve{crossing(i, j, e)};
+    std::vector<std::uint64_t> edges{edge_key(i, j, e)};
+    for (std::size_t n = 0; n < max_cells; ++n) {
+      const int out = exit_of(i, j, e);
+      // Into the neighbour across `out`, entering by its opposite edge.
+      static constexpr long di[4] = {0, 1, 0, -1}, dj[4] = {-1, 0, 1, 0};
+      i += di[out], j += dj[out];
+      e = (out + 2) % 4;
+      if (i == si && j == sj && e == se) {
+        for (auto k : edges) used_.insert(k);
+        curve.push_back(curve.front());
+        return curve;
+      }
+      curve.push_back(crossing(i, j, e));
+      edges.push_back(edge_key(i, j, e));
+    }
+    return {};
+  }
+
+  const ProbeTree& tree_;
+  double z_, radius_, step_;
+  std::unordered_map<std::uint64_t, double> corners_;
+  std::unordered_set<std::uint64_t> used_;
+};
+
 class Operator {
 public:
   Operator(asio::io_context& io, Machine& machine, const ArmEmulatorOptions& options,
@@ -230,24 +354,36 @@ private:
     const auto& part = machine_.part();
     if (!part) return;
     const double radius = machine_.options().stylus_radius_mm;
-    for (auto& loop : slice(part->mesh(), level.z)) {
-      Path path;
+    const double step = std::min(0.25, radius / 4);
+    BallCurveTracker tracker(part->probe_tree(), level.z, radius, step);
+    const auto loops = slice(part->mesh(), level.z);
+    double section_length = 0;
+    for (const auto& loop : loops)
+      for (std::size_t k = 0; k < loop.size(); ++k) section_length += length(loop[k].first, loop[(k + 1) % loop.size()].first);
+    // A curve is at most a few times longer than the section it goes round.
+    const auto max_cells = static_cast<std::size_t>(8 * section_length / step) + 1000;
+    for (const auto& loop : loops) {
+      // Seeds: the ball against each section point; each curve is tracked
+      // once, from the first seed on it.
       double d = 0;
-      for (auto& [p, n] : loop) {
+      for (const auto& [p, n] : loop) {
         const Vec3 on{p.x, p.y, level.z};
         auto [centre, offset] = ball_centre(*part, on, n, radius, d);
-        if (!reachable(*part, on, centre, radius)) continue;  // a crack or slit narrower than the ball
-        path.points.push_back(centre);
         d = offset;
+        if (!reachable(*part, on, centre, radius)) continue;  // a crack or slit narrower than the ball
+        Path path;
+        path.points = tracker.track(centre, max_cells);
+        if (path.points.size() < 4) continue;
+        double s = 0;
+        for (std::size_t i = 0; i < path.points.size(); ++i) {
+          if (i) s += length(path.points[i - 1], path.points[i]);
+          path.arc.push_back(s);
+        }
+        // A pocket the ball fits into but that no contour runs round is no
+        // contour the operator traces.
+        if (path.total() < 3 * options_.point_spacing_mm) continue;
+        level.paths.push_back(std::move(path));
       }
-      if (path.points.size() < 3) continue;
-      path.points.push_back(path.points.front());
-      double s = 0;
-      for (std::size_t i = 0; i < path.points.size(); ++i) {
-        if (i) s += length(path.points[i - 1], path.points[i]);
-        path.arc.push_back(s);
-      }
-      level.paths.push_back(std::move(path));
     }
   }
 

@@ -4,9 +4,11 @@
 //
 //   z = FROM, FROM + STEP, ... <= TO        (--trace-levels FROM:TO:STEP, mm)
 //
-// holding the stylus ball against the part (ball centre at the stylus radius
-// from the surface, found with the part's distance query) and moving it along
-// each contour at hand speed with seeded hand jitter. The arm streams about
+// holding the stylus ball against the part and moving it along each contour
+// at hand speed with seeded hand jitter: the ball centre follows the curve of
+// the level plane at the stylus radius from the part (the part's distance
+// query, tracked by marching squares), so it passes over cracks, slits and
+// notches the ball cannot enter, as a hand would. The arm streams about
 // 100 samples per second of machine time:
 //
 //   # lamina-sim arm ready: send any byte to start the trace

@@ -177,12 +177,14 @@ TEST(ArmEmulator, WithoutJitterEveryTracedBallTouchesThePartExactly) {
   ::testing::Test::RecordProperty("worst_ball_distance_error_um", std::to_string(worst * 1000));
 }
 
-TEST(ArmEmulator, TheBallNeverGoesIntoAGapNarrowerThanItself) {
-  // CGAL's handle at 100 mm: at z = 41.67 its section has a crack narrower
-  // than the 2 mm ball. The distance is unsigned, so a search along a crack
-  // wall's normal finds the radius again only behind the opposite wall,
-  // inside the material; those centres made the path cross itself (laminad
-  // refused the level). The operator slides over the crack's mouth instead.
+TEST(ArmEmulator, TheOperatorSlidesOverGapsTooNarrowForTheBallWithoutCrossingItsPath) {
+  // CGAL's handle at 100 mm: between z = 35.7 and 43.7 its section has a
+  // crack narrower than the 2 mm ball and a notch under an overhang. The
+  // distance is unsigned, so a search along a crack wall's normal found the
+  // radius again behind the opposite wall, inside the material; and one ball
+  // centre per section point, in section order, went back and forth in the
+  // notch. Either made the path cross itself (laminad refused 5 levels). The
+  // operator now follows the curve at the radius, over the mouths.
   const auto raw = Part::load(std::string(LAMINA_CGAL_MESHES) + "/handle.off");
   const Box3 box = raw->bounding_box();
   PartOptions po;
@@ -202,13 +204,33 @@ TEST(ArmEmulator, TheBallNeverGoesIntoAGapNarrowerThanItself) {
   EXPECT_TRUE(trace.done);
   const Part& part = *machine.part();
   int traced = 0, inside = 0;
+  std::vector<std::vector<Vec3>> levels(1);
   for (const auto& s : trace.samples) {
-    if (!(s.buttons & drivers::arm::k_button_take_point)) continue;
-    ++traced;
-    if (part.inside(s.position)) ++inside;
+    if (s.buttons & drivers::arm::k_button_take_point) {
+      ++traced;
+      if (part.inside(s.position)) ++inside;
+      levels.back().push_back(s.position);
+    }
+    if (s.buttons & drivers::arm::k_button_end_of_level) levels.emplace_back();
   }
   EXPECT_GT(traced, 300);  // four levels of about 200 mm, a press every 2 mm
   EXPECT_EQ(inside, 0) << "of " << traced << " take-point presses";
+  // The hand never doubles back across its own path: no two steps between
+  // presses cross (a step longer than 6 mm is the move to the next contour).
+  auto cross = [](const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
+    auto side = [](const Vec3& p, const Vec3& q, const Vec3& r) { return (q.x - p.x) * (r.y - p.y) - (q.y - p.y) * (r.x - p.x); };
+    return side(a, b, c) * side(a, b, d) < 0 && side(c, d, a) * side(c, d, b) < 0;
+  };
+  int crossings = 0;
+  for (const auto& presses : levels)
+    for (std::size_t a = 0; a + 1 < presses.size(); ++a) {
+      if (std::hypot(presses[a + 1].x - presses[a].x, presses[a + 1].y - presses[a].y) > 6) continue;
+      for (std::size_t b = a + 2; b + 1 < presses.size(); ++b)
+        if (std::hypot(presses[b + 1].x - presses[b].x, presses[b + 1].y - presses[b].y) <= 6 &&
+            cross(presses[a], presses[a + 1], presses[b], presses[b + 1]))
+          ++crossings;
+    }
+  EXPECT_EQ(crossings, 0);
 }
 
 }  // namespace
