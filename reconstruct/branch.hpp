@@ -16,9 +16,30 @@
 // oriented 2-manifold whatever the counts, the pieces of other groups never
 // meet it (material of one level is disjoint), and every vertex lies on a
 // contour moved at most half a spacing in z.
+//
+// Its topology is that of the overlay: each connected piece of A n B glues
+// A's solid to B's. A thin wall tilted by more than its thickness (a blade)
+// has sections on the two levels that lie side by side; where they still
+// overlap at both ends (the root and the tip) the two glues close a loop
+// around the slit between them: a handle the part does not have (rotor_small
+// at 30 levels). Given the Euler characteristic the transition implies,
+// build_branch keeps, for each pair of pieces of A and B, only their largest
+// overlap as glue, and builds every other one as a gap a fraction of the
+// spacing high around mid-slab (A's top below it, B's bottom above it, and
+// rims where the other level's material goes on beyond a wall):
+//
+//            B wall |      B       | B wall
+//   z_mid + g/2 ... |______________|           B's bottom over the piece
+//              gap  |              |  rim
+//   z_mid - g/2 ... |______________|  ...      A's top over the piece
+//            A wall |      A       |
+//
+// The separated step is kept only if it has the implied Euler
+// characteristic and is an oriented manifold; otherwise the plain one.
 
 #include <cstddef>
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 #include "reconstruct/level.hpp"
@@ -31,6 +52,16 @@ struct BranchResult {
   double upper_only_area = 0;    ///< |B \ A|
   double common_area = 0;        ///< |A n B|
   std::size_t added_vertices = 0;  ///< numeric trouble in the overlay (should be 0)
+  std::size_t separated_overlaps = 0;  ///< pieces of A n B built as a gap instead of glue
+};
+
+struct BranchOptions {
+  /// Euler characteristic the group's surface must have (from its
+  /// transition). When the plain step has a different one, extra overlap
+  /// pieces are separated; kept only if that gives this value. Unset: the
+  /// plain step, unchecked.
+  std::optional<long> euler;
+  double gap_fraction = 0.25;  ///< height of a separating gap, of the spacing
 };
 
 /// Appends the group's triangles to `out`. `lower_base[c]` / `upper_base[c]`
@@ -38,6 +69,6 @@ struct BranchResult {
 BranchResult build_branch(const Level& lower, const std::vector<std::size_t>& lower_contours,
                           const std::vector<std::uint32_t>& lower_base, const Level& upper,
                           const std::vector<std::size_t>& upper_contours, const std::vector<std::uint32_t>& upper_base,
-                          SlabMesh& out);
+                          SlabMesh& out, const BranchOptions& options = {});
 
 }  // namespace lamina::reconstruct

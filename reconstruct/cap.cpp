@@ -97,7 +97,7 @@ CapOutput triangulate_regions(const CapInput& input) {
     const auto& p1 = f->vertex(1)->point();
     const auto& p2 = f->vertex(2)->point();
     out.area[static_cast<std::size_t>(state)] += 0.5 * std::abs((p1.x() - p0.x()) * (p2.y() - p0.y()) - (p1.y() - p0.y()) * (p2.x() - p0.x()));
-    if (state == 0 || state == 3) continue;
+    if (state == 0) continue;
     const std::uint32_t a = f->vertex(0)->info().id, b = f->vertex(1)->info().id, c = f->vertex(2)->info().id;
     if (a == k_no_id || b == k_no_id || c == k_no_id) continue;  // counted in added_vertices
     out.triangles[static_cast<std::size_t>(state)].push_back({a, b, c});

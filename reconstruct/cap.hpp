@@ -31,7 +31,7 @@ struct CapInput {
 
 struct CapOutput {
   /// Triangles by state (bit 0: in A, bit 1: in B), counter-clockwise seen
-  /// from +z, as indices into CapInput::points.
+  /// from +z, as indices into CapInput::points; none outside (state 0).
   std::array<std::vector<std::array<std::uint32_t, 3>>, 4> triangles;
   std::array<double, 4> area{};     ///< mm^2 per state
   std::size_t added_vertices = 0;   ///< points the triangulation had to add (numeric trouble)

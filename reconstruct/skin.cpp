@@ -172,7 +172,9 @@ bool step_instead(const Level& lower, std::size_t l, const std::vector<std::uint
                                                      mesh.triangles.end());
   const std::size_t own_vertices = mesh.vertices.size();
   mesh.triangles.resize(first);
-  const BranchResult step = build_branch(lower, {l}, lower_base, upper, {u}, upper_base, mesh);
+  BranchOptions annulus;
+  annulus.euler = 0;
+  const BranchResult step = build_branch(lower, {l}, lower_base, upper, {u}, upper_base, mesh, annulus);
   if (step.added_vertices == 0 && euler_characteristic(mesh, first) == 0 &&
       bounded_by(mesh, first, lower_base[l], lower.contours[l].points.size(), upper_base[u],
                  upper.contours[u].points.size()))
@@ -193,6 +195,17 @@ Warning fold_warning(double lower_z, double upper_z, const TubeFold& fold, bool 
               " mm near (" + number(fold.where.x) + ", " + number(fold.where.y) + ")): a slot or overhang closes " +
               "between the levels; " + (stepped ? "built as a step at mid-slab" : "left folded (a step would change the topology)") +
               "; insert a level at z=" + number(z_mid)};
+}
+
+// The two levels' regions overlap in more pieces than the transition
+// allows (a thin tilted wall whose sections touch at both ends): the extra
+// pieces were built as a gap, not glue.
+Warning overlap_warning(double lower_z, double upper_z, std::size_t pieces) {
+  const double z_mid = 0.5 * (lower_z + upper_z);
+  return {WarningKind::kNonSimpleSlab, lower_z, SuggestedAction::kInsertLevel, z_mid,
+          "slab " + number(lower_z) + ".." + number(upper_z) + ": the two levels overlap in " + std::to_string(pieces) +
+              " more pieces than the transition allows (a thin wall tilted by more than its thickness); built as a " +
+              "gap at mid-slab so as not to add a handle; insert a level at z=" + number(z_mid)};
 }
 
 Warning plateau_warning(double lower_z, double upper_z, double shelf) {
@@ -244,8 +257,17 @@ StoredSlab build_slab(const StoredLevel& lower, const StoredLevel& upper, const 
     } else {
       ++critical_groups;
       const std::size_t first_triangle = slab.mesh.triangles.size();
+      // The surface the transition implies: checked, and repaired where the
+      // two levels overlap in more pieces than it allows (see branch.hpp).
+      BranchOptions implied;
+      if (group.kind == TransitionKind::kBirth || group.kind == TransitionKind::kDeath)
+        implied.euler = 2 - static_cast<long>((group.kind == TransitionKind::kBirth ? group.upper_contours : group.lower_contours).size());
+      else if (group.kind != TransitionKind::kComplex)
+        implied.euler = euler_change(group.kind);
       const BranchResult branch = build_branch(lower.level, group.lower_contours, lower.base, upper.level,
-                                               group.upper_contours, upper.base, slab.mesh);
+                                               group.upper_contours, upper.base, slab.mesh, implied);
+      if (branch.separated_overlaps > 0)
+        report.warnings.push_back(overlap_warning(lower.level.z, upper.level.z, branch.separated_overlaps));
       const double lower_area = branch.lower_only_area + branch.common_area;
       const double upper_area = branch.upper_only_area + branch.common_area;
       if (lower_area + upper_area - branch.common_area > 0)

@@ -18,7 +18,7 @@ struct Built {
 };
 
 // The slab of one group, as a mesh: lower level, upper level, own vertices.
-Built build(const Level& lower, const Level& upper) {
+Built build(const Level& lower, const Level& upper, const BranchOptions& options = {}) {
   std::vector<std::size_t> lc(lower.contours.size()), uc(upper.contours.size());
   std::vector<std::uint32_t> lb, ub;
   TriangleMesh mesh;
@@ -37,7 +37,7 @@ Built build(const Level& lower, const Level& upper) {
   }
   SlabMesh slab;
   Built out;
-  out.result = build_branch(lower, lc, lb, upper, uc, ub, slab);
+  out.result = build_branch(lower, lc, lb, upper, uc, ub, slab, options);
   const auto own = static_cast<std::uint32_t>(mesh.vertices.size());
   mesh.vertices.insert(mesh.vertices.end(), slab.vertices.begin(), slab.vertices.end());
   for (const auto& t : slab.triangles) {
@@ -86,6 +86,44 @@ TEST(Branch, ABirthIsAFlatBottomAtMidSlab) {
   EXPECT_EQ(check.boundary_loops, 1u);
   EXPECT_TRUE(check.oriented);
   for (const Point3& v : b.mesh.vertices) EXPECT_TRUE(v.z == 1 || v.z == 2);
+}
+
+// A thin tilted blade on a spine (an L in section) that branches: the upper
+// level's blade lies beside the lower one's, not over it, except at its tip,
+// where the two sections overlap in a small square. Glued there and at the
+// spine, the two blades close a loop around the slit between them: a handle
+// the part does not have (rotor_small at 30 levels, slabs 7 and 21).
+Level blade_lower() { return make_level(0, {{{0, 0}, {4, 0}, {4, 16}, {30, 16}, {30, 20}, {0, 20}}}); }
+Level blade_upper() {
+  return make_level(3, {{{-1, 10}, {3.5, 10}, {3.5, 21}, {27, 21}, {27, 18}, {31, 18}, {31, 25}, {-1, 25}},
+                        rectangle(-1, -1, 3, 6)});
+}
+
+TEST(Branch, TheGlueOfAThinBladeTouchingAtItsTipIsCutThere) {
+  BranchOptions options;
+  options.euler = -1;  // a branch: one pair of pants
+  const Built plain = build(blade_lower(), blade_upper());
+  EXPECT_EQ(check_mesh(plain.mesh).euler_characteristic, -3) << "the plain step has the handle";
+  EXPECT_EQ(plain.result.separated_overlaps, 0u);
+  const Built b = build(blade_lower(), blade_upper(), options);
+  const MeshCheck check = check_mesh(b.mesh);
+  EXPECT_EQ(b.result.separated_overlaps, 1u);
+  EXPECT_EQ(check.euler_characteristic, -1);
+  EXPECT_EQ(check.boundary_loops, 3u);
+  EXPECT_EQ(check.components, 1u);
+  EXPECT_TRUE(check.manifold);
+  EXPECT_TRUE(check.oriented);
+  EXPECT_EQ(check.self_intersections, 0u);
+  EXPECT_EQ(check.degenerate_triangles, 0u);
+  // The tip's overlap (3 x 2 mm) is now a gap of a quarter spacing around
+  // mid-slab: A's top below it, B's bottom above it.
+  std::size_t below = 0, above = 0;
+  for (const Point3& v : b.mesh.vertices) {
+    below += v.z == 1.5 - 0.375;
+    above += v.z == 1.5 + 0.375;
+  }
+  EXPECT_EQ(below, 4u);
+  EXPECT_EQ(above, 4u);
 }
 
 }  // namespace

@@ -228,5 +228,35 @@ TEST(Skin, ReportsTheTransitionsEachShapeImplies) {
   EXPECT_EQ(torus.value().report.implied_euler_characteristic, check_mesh(torus.value().mesh).euler_characteristic);
 }
 
+// A tilted blade on a spine that branches between two levels (see
+// tests/reconstruct/branch_test.cpp): the blade's two sections lie side by
+// side and overlap only at its tip. Either way up (a branch, a merge) the
+// skin is one body without a handle, as the transitions imply.
+TEST(Skin, ABladeThatTouchesItsNeighbourSectionAtItsTipAddsNoHandle) {
+  const std::vector<Point2> blade{{0, 0}, {4, 0}, {4, 16}, {30, 16}, {30, 20}, {0, 20}};
+  const std::vector<Point2> shifted{{-1, 10}, {3.5, 10}, {3.5, 21}, {27, 21}, {27, 18}, {31, 18}, {31, 25}, {-1, 25}};
+  for (const bool branch : {true, false}) {
+    ContourSet set;
+    set.levels.push_back(raw_level(branch ? 0 : 3, {blade}));
+    set.levels.push_back(raw_level(branch ? 3 : 0, {shifted, rectangle(-1, -1, 3, 6)}));
+    Result<Reconstruction> r = reconstruct(set);
+    ASSERT_TRUE(r.ok());
+    const MeshCheck check = check_mesh(r.value().mesh);
+    EXPECT_TRUE(check.closed && check.manifold && check.outward) << (branch ? "branch" : "merge");
+    EXPECT_EQ(check.self_intersections, 0u);
+    EXPECT_EQ(check.components, 1u);
+    EXPECT_EQ(check.genus, 0) << (branch ? "branch" : "merge");
+    EXPECT_EQ(r.value().report.implied_euler_characteristic, check.euler_characteristic);
+    ASSERT_EQ(r.value().report.slabs.size(), 1u);
+    const SlabReport& slab = r.value().report.slabs[0];
+    ASSERT_EQ(slab.transitions.size(), 1u);
+    EXPECT_EQ(slab.transitions[0].kind, branch ? TransitionKind::kBranch : TransitionKind::kMerge);
+    const bool warned = std::any_of(slab.warnings.begin(), slab.warnings.end(), [](const Warning& w) {
+      return w.kind == WarningKind::kNonSimpleSlab && w.message.find("more pieces than the transition allows") != std::string::npos;
+    });
+    EXPECT_TRUE(warned);
+  }
+}
+
 }  // namespace
 }  // namespace lamina::reconstruct
