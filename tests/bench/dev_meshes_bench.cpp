@@ -39,6 +39,8 @@ void dev_mesh(benchmark::State& state, rc::proof::DevMesh known, std::size_t lev
   state.counters["ambiguous"] = static_cast<double>(f.ambiguous_slabs);
   state.counters["H_mm"] = f.hausdorff_mm;
   state.counters["H_per_h"] = f.hausdorff_mm / f.spacing_mm;  // target: at most 1
+  // No surface over the levels' material comes closer (a feature between levels that no contour sees).
+  state.counters["unseen_per_h"] = f.unseen_mm / f.spacing_mm;
   state.counters["triangles"] = static_cast<double>(c.triangles);
   state.counters["points"] = static_cast<double>(f.points);
 }

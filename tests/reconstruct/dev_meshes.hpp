@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstddef>
 #include <filesystem>
 #include <ostream>
@@ -48,6 +49,55 @@ inline TriangleMesh load_dev_mesh(const std::string& name) {
   return mesh;
 }
 
+/// How close the contours let any surface come to the original: a surface
+/// that stays, in each slab, over the material of the slab's two levels (a
+/// step at mid-slab, or any sheet between the two regions) is at least
+///   min over slabs of hypot(plan distance to that material, height outside the slab)
+/// from a point of the original. The largest over the original's vertices,
+/// mm: a feature that lies between two levels, beyond both levels'
+/// material, is seen by no contour, and when this exceeds one spacing the
+/// Hausdorff bound is out of reach at these levels.
+inline double unseen_feature_mm(const TriangleMesh& original, const Slices& slices) {
+  std::vector<const RawLevel*> levels;
+  for (const auto& level : slices.contours.levels) levels.push_back(&level);
+  std::sort(levels.begin(), levels.end(), [](const RawLevel* a, const RawLevel* b) { return a->z < b->z; });
+  // Plan distance from (x, y) to a level's material (0 inside, even-odd).
+  auto distance = [](const RawLevel& level, double x, double y) {
+    bool inside = false;
+    double best = 1e300;
+    for (const auto& contour : level.contours) {
+      const auto& c = contour.points;
+      for (std::size_t i = 0, j = c.size() - 1; i < c.size(); j = i++) {
+        if ((c[i].y > y) != (c[j].y > y) && x < (c[j].x - c[i].x) * (y - c[i].y) / (c[j].y - c[i].y) + c[i].x)
+          inside = !inside;
+        const double dx = c[i].x - c[j].x, dy = c[i].y - c[j].y, length2 = dx * dx + dy * dy;
+        const double t = length2 > 0 ? std::clamp(((x - c[j].x) * dx + (y - c[j].y) * dy) / length2, 0.0, 1.0) : 0.0;
+        best = std::min(best, std::hypot(x - c[j].x - t * dx, y - c[j].y - t * dy));
+      }
+    }
+    return inside ? 0.0 : best;
+  };
+  double worst = 0;
+  if (levels.size() < 2) return worst;
+  for (const Point3& p : original.vertices) {
+    // The slab holding p (or the end one), then outwards while nearer in height.
+    std::size_t s = 0;
+    while (s + 2 < levels.size() && levels[s + 1]->z < p.z) ++s;
+    double best = 1e300;
+    for (std::size_t step = 0; step < 2 * levels.size(); ++step) {
+      const long k = static_cast<long>(s) + (step % 2 ? -1 : 1) * static_cast<long>((step + 1) / 2);
+      if (k < 0 || k + 1 >= static_cast<long>(levels.size())) continue;
+      const RawLevel& lower = *levels[static_cast<std::size_t>(k)];
+      const RawLevel& upper = *levels[static_cast<std::size_t>(k) + 1];
+      const double dz = p.z < lower.z ? lower.z - p.z : p.z > upper.z ? p.z - upper.z : 0.0;
+      if (dz >= best) continue;
+      best = std::min(best, std::hypot(std::min(distance(lower, p.x, p.y), distance(upper, p.x, p.y)), dz));
+    }
+    worst = std::max(worst, best);
+  }
+  return worst;
+}
+
 struct Figures {
   std::size_t levels = 0;
   double spacing_mm = 0;
@@ -58,6 +108,7 @@ struct Figures {
   MeshCheck check;
   std::size_t ambiguous_slabs = 0;
   double hausdorff_mm = -1;          ///< symmetric, -1 when not measured
+  double unseen_mm = -1;             ///< unseen_feature_mm: what no surface over the levels' material beats
   double reconstruct_ms = 0;
 };
 
@@ -86,8 +137,10 @@ inline Figures prove(const TriangleMesh& original, std::size_t levels, double pr
   figures.reconstructed = true;
   figures.check = check_mesh(result.value().mesh);
   figures.ambiguous_slabs = result.value().report.ambiguous_slabs;
-  if (precision > 0 && !result.value().mesh.triangles.empty())
+  if (precision > 0 && !result.value().mesh.triangles.empty()) {
     figures.hausdorff_mm = hausdorff_distance(original, result.value().mesh, precision * figures.spacing_mm);
+    figures.unseen_mm = unseen_feature_mm(original, slices);
+  }
   return figures;
 }
 

@@ -42,7 +42,15 @@ struct OpenGap {
 
 // Measured on the recon-core skin of commit f546244 (bench_dev_meshes, test output).
 constexpr OpenGap k_open_gaps[] = {
-    {"rotor_small", 30, "hausdorff", "H = 2.0 h"},
+    // Out of reach at 30 levels (RotorSmallAt30LevelsHasAFeatureNoContourSees):
+    // the floor of the slot in the rotor's end (x 17..45 mm), 2.1 mm thick
+    // (z -44.35..-42.2, and its mirror at the top), lies inside slab 1
+    // (-45..-41.66) and slab 27, about 2 h in plan from both levels'
+    // material: no surface over the levels' material comes within 1.93 h of
+    // its vertices (2.00 h of its surface). The genus there is right since
+    // the branch step separates extra overlaps (it was 3: handles in slabs 7
+    // and 21).
+    {"rotor_small", 30, "hausdorff", "H = 2.0 h, unseen by the contours 1.9 h"},
     // Release build, 2026-12-14 (the 4 listed before was stale; no tube of
     // femur folds, so stepping changed nothing here).
     {"femur", 120, "surface", "31 self-intersections, not outward"},
@@ -77,12 +85,13 @@ TEST_P(DevMeshProof, ReconstructionIsClosedManifoldAndCloseToTheOriginal) {
   ASSERT_EQ(f.open_sections, 0u) << "the slicer found open sections: the original is not closed";
   ASSERT_TRUE(f.reconstructed) << f.error;
   const MeshCheck& m = f.check;
-  char figures[256];
+  char figures[320];
   std::snprintf(figures, sizeof figures,
                 "closed %d manifold %d outward %d self-intersections %zu genus %ld (true %ld) components %zu, "
-                "H %.3f mm = %.2f h (to 0.1 h; h %.3f mm), %zu triangles, %.0f ms",
+                "H %.3f mm = %.2f h (to 0.1 h; h %.3f mm; unseen by the contours %.2f h), %zu triangles, %.0f ms",
                 m.closed, m.manifold, m.outward, m.self_intersections, m.genus, c.mesh.genus, m.components,
-                f.hausdorff_mm, f.hausdorff_mm / f.spacing_mm, f.spacing_mm, m.triangles, f.reconstruct_ms);
+                f.hausdorff_mm, f.hausdorff_mm / f.spacing_mm, f.spacing_mm, f.unseen_mm / f.spacing_mm, m.triangles,
+                f.reconstruct_ms);
   std::printf("%s/%zu: %s\n", c.mesh.name, c.levels, figures);
 
   std::string known;
@@ -91,6 +100,22 @@ TEST_P(DevMeshProof, ReconstructionIsClosedManifoldAndCloseToTheOriginal) {
     require(c, "topology", m.genus == c.mesh.genus && m.components == c.mesh.components, figures, known);
   require(c, "hausdorff", f.hausdorff_mm >= 0 && f.hausdorff_mm <= f.spacing_mm, figures, known);
   if (!known.empty() && !HasFailure()) GTEST_SKIP() << "known gap, not met: " << known << "; now " << figures;
+}
+
+// The open Hausdorff gap of rotor_small at 30 levels is not the skin's: the
+// original has points 2 spacings in plan from the material of both levels of
+// their slab (the slot's floor plate, thinner than a spacing, between two
+// levels), so no surface over the levels' material comes within one spacing.
+TEST(DevMeshProof, RotorSmallAt30LevelsHasAFeatureNoContourSees) {
+  const TriangleMesh original = load_dev_mesh("rotor_small");
+  for (const std::size_t levels : {30u, 60u}) {
+    const Slices slices = slice_mesh(original, generic_levels(original, levels));
+    const double spacing = k_part_size_mm / static_cast<double>(levels);  // its largest extent is its height
+    const double unseen = unseen_feature_mm(original, slices);
+    std::printf("rotor_small/%zu: unseen by the contours %.3f mm = %.2f h\n", levels, unseen, unseen / spacing);
+    if (levels == 30) EXPECT_GT(unseen, 1.5 * spacing) << "the slot's floor lies between two levels";
+    else EXPECT_LT(unseen, spacing) << "at 60 levels a level cuts the slot's floor";
+  }
 }
 
 // CI subset, sized for ASan on 2 cores: every mesh at 30 levels; 120 levels
