@@ -6,6 +6,7 @@
 #include <limits>
 #include <numeric>
 #include <stdexcept>
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -99,7 +100,8 @@ bool faces_intersect(const TriangleMesh& mesh, const Triangle& a, const Triangle
   return CGAL::do_intersect(ta, tb);
 }
 
-std::size_t count_self_intersections(const TriangleMesh& mesh, const std::vector<bool>& usable) {
+template <typename Found>
+void for_each_self_intersection(const TriangleMesh& mesh, const std::vector<bool>& usable, Found&& found) {
   using Box = CGAL::Box_intersection_d::Box_with_info_d<double, 3, std::uint32_t>;
   std::vector<Box> boxes;
   boxes.reserve(mesh.triangles.size());
@@ -110,11 +112,19 @@ std::size_t count_self_intersections(const TriangleMesh& mesh, const std::vector
                              to_cgal(mesh.vertices[tri[2]]).bbox();
     boxes.emplace_back(box, t);
   }
-  std::size_t count = 0;
   CGAL::box_self_intersection_d<CGAL::Sequential_tag>(boxes.begin(), boxes.end(), [&](const Box& a, const Box& b) {
-    if (faces_intersect(mesh, mesh.triangles[a.info()], mesh.triangles[b.info()])) ++count;
+    if (faces_intersect(mesh, mesh.triangles[a.info()], mesh.triangles[b.info()])) found(a.info(), b.info());
   });
-  return count;
+}
+
+std::vector<bool> usable_triangles(const TriangleMesh& mesh) {
+  std::vector<bool> usable(mesh.triangles.size());
+  for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
+    const auto& tri = mesh.triangles[t];
+    usable[t] = !has_repeated_index(tri) && !CGAL::collinear(to_cgal(mesh.vertices[tri[0]]), to_cgal(mesh.vertices[tri[1]]),
+                                                             to_cgal(mesh.vertices[tri[2]]));
+  }
+  return usable;
 }
 
 }  // namespace
@@ -259,7 +269,7 @@ MeshCheck check_mesh(const TriangleMesh& mesh) {
     if (combinatorial[t]) component_volume[component_of[t]] += six_volume / 6.0;
   }
 
-  check.self_intersections = count_self_intersections(mesh, usable);
+  for_each_self_intersection(mesh, usable, [&](std::uint32_t, std::uint32_t) { ++check.self_intersections; });
   check.closed = combinatorial_count > 0 && check.boundary_edges == 0;
   check.manifold = check.non_manifold_edges == 0 && check.non_manifold_vertices == 0;
   check.oriented = check.oriented && check.manifold;
@@ -276,6 +286,19 @@ MeshCheck check_mesh(const TriangleMesh& mesh) {
   if (check.closed && check.manifold && check.euler_characteristic % 2 == 0)
     check.genus = static_cast<long>(check.components) - check.euler_characteristic / 2;
   return check;
+}
+
+std::vector<std::pair<std::uint32_t, std::uint32_t>> intersecting_triangles(const TriangleMesh& mesh) {
+  for (const auto& t : mesh.triangles)
+    for (std::uint32_t v : t)
+      if (v >= mesh.vertices.size())
+        throw std::invalid_argument("intersecting_triangles: a triangle refers to vertex " + std::to_string(v) + " of " +
+                                    std::to_string(mesh.vertices.size()));
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> pairs;
+  for_each_self_intersection(mesh, usable_triangles(mesh),
+                             [&](std::uint32_t a, std::uint32_t b) { pairs.emplace_back(std::min(a, b), std::max(a, b)); });
+  std::sort(pairs.begin(), pairs.end());
+  return pairs;
 }
 
 double hausdorff_distance(const TriangleMesh& a, const TriangleMesh& b, double precision_mm) {

@@ -3,6 +3,9 @@
 // prints (closed, manifold, oriented, free of self-intersections, topology).
 
 #include <cstddef>
+#include <cstdint>
+#include <utility>
+#include <vector>
 
 #include "reconstruct/mesh.hpp"
 
@@ -29,6 +32,12 @@ struct MeshCheck {
 
 /// Computes every field above. Uses CGAL inside for self-intersections.
 MeshCheck check_mesh(const TriangleMesh& mesh);
+
+/// The pairs (i < j) of triangles that intersect other than along what they
+/// share: the pairs MeshCheck::self_intersections counts (degenerate
+/// triangles left out). Works on any soup, manifold or not; O(n log n) in
+/// the triangles plus the pairs whose boxes meet.
+std::vector<std::pair<std::uint32_t, std::uint32_t>> intersecting_triangles(const TriangleMesh& mesh);
 
 /// Symmetric Hausdorff distance between two meshes, mm, sampled densely
 /// enough to be within `precision_mm` of the true value.

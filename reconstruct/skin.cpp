@@ -18,6 +18,7 @@
 #include "reconstruct/branch.hpp"
 #include "reconstruct/cap.hpp"
 #include "reconstruct/correspondence.hpp"
+#include "reconstruct/mesh_check.hpp"
 #include "reconstruct/tile_tube.hpp"
 #include "reconstruct/tube_fold.hpp"
 
@@ -129,6 +130,73 @@ bool bounded_by(const SlabMesh& mesh, std::size_t first_triangle, std::uint32_t 
   return once == contour_edges;
 }
 
+// Whether the triangles from `first` on are one annulus per tube (l, u) of
+// `tubes`, bounded by exactly contour l of the lower level and contour u of
+// the upper one: every edge on two triangles but the contours' edges (on
+// one), one edge-connected component per tube holding both its contours,
+// and V - E + F = 0 for each (a connected surface with two boundary loops
+// and no handle).
+bool annuli_of(const SlabMesh& mesh, std::size_t first_triangle, const std::vector<std::pair<std::size_t, std::size_t>>& tubes,
+               const std::vector<std::uint32_t>& lower_base, const std::vector<std::uint32_t>& upper_base,
+               const Level& lower, const Level& upper) {
+  const std::size_t count = mesh.triangles.size() - first_triangle;
+  if (count == 0) return false;
+  auto key = [](VertexRef a, VertexRef b) {
+    if (a > b) std::swap(a, b);
+    return (static_cast<std::uint64_t>(a) << 32) | b;
+  };
+  std::unordered_map<std::uint64_t, std::vector<std::uint32_t>> uses;  // edge -> triangles (local)
+  for (std::size_t t = 0; t < count; ++t)
+    for (std::size_t k = 0; k < 3; ++k) {
+      const auto& tri = mesh.triangles[first_triangle + t];
+      uses[key(tri[k], tri[(k + 1) % 3])].push_back(static_cast<std::uint32_t>(t));
+    }
+  std::vector<std::size_t> parent(count);
+  std::iota(parent.begin(), parent.end(), std::size_t{0});
+  auto find = [&](std::size_t i) {
+    while (parent[i] != i) i = parent[i] = parent[parent[i]];
+    return i;
+  };
+  std::size_t once = 0;
+  for (const auto& [edge, on] : uses) {
+    if (on.size() == 1) ++once;
+    else if (on.size() == 2) parent[find(on[0])] = find(on[1]);
+    else return false;
+  }
+  // The contours' edges: on one triangle each; their component per tube.
+  std::size_t contour_edges = 0;
+  std::vector<std::size_t> component_of_tube;
+  for (const auto& [l, u] : tubes) {
+    std::size_t component = count;  // none yet
+    for (auto [tag, base, n] : {std::tuple{k_lower_vertex, lower_base[l], lower.contours[l].points.size()},
+                                std::tuple{k_upper_vertex, upper_base[u], upper.contours[u].points.size()}})
+      for (std::size_t i = 0; i < n; ++i) {
+        const auto it = uses.find(key(tag | (base + static_cast<std::uint32_t>(i)),
+                                      tag | (base + static_cast<std::uint32_t>((i + 1) % n))));
+        if (it == uses.end() || it->second.size() != 1) return false;
+        const std::size_t c = find(it->second[0]);
+        if (component == count) component = c;
+        else if (c != component) return false;
+        ++contour_edges;
+      }
+    if (std::find(component_of_tube.begin(), component_of_tube.end(), component) != component_of_tube.end()) return false;
+    component_of_tube.push_back(component);
+  }
+  if (once != contour_edges) return false;
+  // V - E + F per component; every triangle lies in a tube's component.
+  std::unordered_map<std::size_t, long> euler;
+  std::unordered_map<VertexRef, std::size_t> vertex_component;
+  for (std::size_t t = 0; t < count; ++t) {
+    const std::size_t c = find(t);
+    if (std::find(component_of_tube.begin(), component_of_tube.end(), c) == component_of_tube.end()) return false;
+    euler[c] += 1;
+    for (VertexRef v : mesh.triangles[first_triangle + t])
+      if (vertex_component.emplace(v, c).second) euler[c] += 1;
+  }
+  for (const auto& [edge, on] : uses) euler[find(on[0])] -= 1;
+  return std::all_of(euler.begin(), euler.end(), [](const auto& e) { return e.second == 0; });
+}
+
 // V - E + F of the triangles from `first` on (an annulus: 0).
 long euler_characteristic(const SlabMesh& mesh, std::size_t first_triangle) {
   std::unordered_set<VertexRef> vertices;
@@ -195,6 +263,17 @@ Warning fold_warning(double lower_z, double upper_z, const TubeFold& fold, bool 
               "; insert a level at z=" + number(z_mid)};
 }
 
+// Tubes whose tiling crossed itself or a neighbouring tube of the slab.
+Warning crossing_warning(double lower_z, double upper_z, std::size_t pairs, const Point2& where, bool stepped) {
+  const double z_mid = 0.5 * (lower_z + upper_z);
+  return {WarningKind::kNonSimpleSlab, lower_z, SuggestedAction::kInsertLevel, z_mid,
+          "slab " + number(lower_z) + ".." + number(upper_z) + ": the tiling of a tube crosses itself or a neighbour (" +
+              std::to_string(pairs) + " pairs of triangles, near (" + number(where.x) + ", " + number(where.y) +
+              ")): a narrow bay, spike or wall of one level that the other has not; " +
+              (stepped ? "built as a step at mid-slab" : "left crossed (a step would change the topology)") +
+              "; insert a level at z=" + number(z_mid)};
+}
+
 Warning plateau_warning(double lower_z, double upper_z, double shelf) {
   const double spacing = upper_z - lower_z;
   return {WarningKind::kPlateau, lower_z, SuggestedAction::kShiftLevel, lower_z + 0.25 * spacing,
@@ -202,25 +281,56 @@ Warning plateau_warning(double lower_z, double upper_z, double shelf) {
               " mm^2 (a plateau: a face nearly parallel to the levels); shift the nearer level off the face"};
 }
 
-StoredSlab build_slab(const StoredLevel& lower, const StoredLevel& upper, const SkinOptions& options) {
+// Where the tilings of a slab cross (the pairs of triangles that intersect),
+// and the groups to build as steps instead.
+struct Crossings {
+  std::vector<char> step;               ///< per group: build as a step at mid-slab
+  std::vector<std::size_t> pairs;       ///< per group: crossing pairs that made it a step
+  std::vector<Point2> where;            ///< per group: a point of one of them
+};
+
+StoredSlab build_slab_pass(const StoredLevel& lower, const StoredLevel& upper, const SkinOptions& options,
+                           const Correspondence& correspondence, const Crossings& crossings,
+                           std::vector<std::size_t>& group_first) {
   StoredSlab slab;
   SlabReport& report = slab.report;
   report.lower_z = lower.level.z;
   report.upper_z = upper.level.z;
   const double spacing = upper.level.z - lower.level.z;
   const double z_mid = 0.5 * (lower.level.z + upper.level.z);
-  const Correspondence correspondence = correspond(lower.level, upper.level);
   std::size_t critical_groups = 0;
   TubeOptions tube;
   tube.band = options.tube_band;
-  for (const Group& group : correspondence.groups) {
+  group_first.clear();
+  for (std::size_t g = 0; g < correspondence.groups.size(); ++g) {
+    const Group& group = correspondence.groups[g];
+    group_first.push_back(slab.mesh.triangles.size());
     Transition t;
     t.kind = group.kind;
     t.lower_contours = input_indices(lower.level, group.lower_contours);
     t.upper_contours = input_indices(upper.level, group.upper_contours);
     t.ambiguous = group.kind == TransitionKind::kComplex;
     t.iou = group.iou;
-    if (group.kind == TransitionKind::kTube) {
+    bool stepped_group = false;
+    if (group.kind == TransitionKind::kTube && crossings.step[g]) {
+      // The tiling crossed itself or a neighbour (see build_slab): the step
+      // of the whole group (walls of every contour up to mid-slab, shelves
+      // there) is free of crossings, and is kept when it is an annulus per
+      // tube like the tiling it replaces.
+      const std::size_t first = slab.mesh.triangles.size();
+      const std::size_t own_vertices = slab.mesh.vertices.size();
+      const BranchResult step = build_branch(lower.level, group.lower_contours, lower.base, upper.level,
+                                             group.upper_contours, upper.base, slab.mesh);
+      stepped_group = step.added_vertices == 0 && annuli_of(slab.mesh, first, group.tubes, lower.base, upper.base,
+                                                            lower.level, upper.level);
+      if (!stepped_group) {
+        slab.mesh.triangles.resize(first);
+        slab.mesh.vertices.resize(own_vertices);
+      }
+      report.warnings.push_back(crossing_warning(lower.level.z, upper.level.z, crossings.pairs[g], crossings.where[g],
+                                                 stepped_group));
+    }
+    if (group.kind == TransitionKind::kTube && !stepped_group) {
       for (const auto& [l, u] : group.tubes) {
         const std::size_t first = slab.mesh.triangles.size();
         tile_tube(lower.level.contours[l].points, lower.level.z, lower.base[l], upper.level.contours[u].points,
@@ -241,7 +351,7 @@ StoredSlab build_slab(const StoredLevel& lower, const StoredLevel& upper, const 
       const double side = std::max(lower_area, upper_area);
       if (side > 0 && shelf > options.plateau_fraction * side && std::sqrt(shelf) > 10 * spacing)
         report.warnings.push_back(plateau_warning(lower.level.z, upper.level.z, shelf));
-    } else {
+    } else if (group.kind != TransitionKind::kTube) {
       ++critical_groups;
       const std::size_t first_triangle = slab.mesh.triangles.size();
       const BranchResult branch = build_branch(lower.level, group.lower_contours, lower.base, upper.level,
@@ -298,6 +408,82 @@ StoredSlab build_slab(const StoredLevel& lower, const StoredLevel& upper, const 
   }
   report.triangles = slab.mesh.triangles.size();
   return slab;
+}
+
+// The slab's triangles as a mesh of their own: the lower level's points,
+// the upper level's, then the slab's own vertices.
+TriangleMesh slab_soup(const StoredLevel& lower, const StoredLevel& upper, const SlabMesh& mesh) {
+  TriangleMesh soup;
+  soup.vertices.reserve(lower.vertex_count + upper.vertex_count + mesh.vertices.size());
+  for (const Point2& p : lower.vertices->points) soup.vertices.push_back({p.x, p.y, lower.level.z});
+  for (const Point2& p : upper.vertices->points) soup.vertices.push_back({p.x, p.y, upper.level.z});
+  soup.vertices.insert(soup.vertices.end(), mesh.vertices.begin(), mesh.vertices.end());
+  soup.triangles.reserve(mesh.triangles.size());
+  for (const auto& t : mesh.triangles) {
+    std::array<std::uint32_t, 3> resolved{};
+    for (std::size_t k = 0; k < 3; ++k) {
+      const VertexRef r = t[k];
+      const std::uint32_t base = tag_of(r) == k_lower_vertex ? 0
+                                 : tag_of(r) == k_upper_vertex ? lower.vertex_count
+                                                               : lower.vertex_count + upper.vertex_count;
+      resolved[k] = base + index_of(r);
+    }
+    soup.triangles.push_back(resolved);
+  }
+  return soup;
+}
+
+// Builds the slab; where triangles of its tubes cross (a tiling that folds
+// over itself, or over a neighbouring tube, in less than the tiling can
+// resolve: a narrow bay or spike of one level that the other has not), the
+// groups concerned are built again as steps, which never cross (the walls
+// are vertical at the contours, and the pieces of one level are disjoint).
+// The slab is then checked again: stepping one group can uncover another
+// tube's crossing of it. A crossing that remains (a step with another
+// topology, or between steps of contours that touch) is reported.
+StoredSlab build_slab(const StoredLevel& lower, const StoredLevel& upper, const SkinOptions& options) {
+  const Correspondence correspondence = correspond(lower.level, upper.level);
+  const std::size_t groups = correspondence.groups.size();
+  Crossings crossings;
+  crossings.step.assign(groups, 0);
+  crossings.pairs.assign(groups, 0);
+  crossings.where.assign(groups, Point2{});
+  std::vector<std::size_t> group_first;
+  for (;;) {
+    StoredSlab slab = build_slab_pass(lower, upper, options, correspondence, crossings, group_first);
+    const TriangleMesh soup = slab_soup(lower, upper, slab.mesh);
+    const auto pairs = intersecting_triangles(soup);
+    if (pairs.empty()) return slab;
+    auto group_of = [&](std::uint32_t t) {
+      return static_cast<std::size_t>(std::upper_bound(group_first.begin(), group_first.end(), std::size_t{t}) -
+                                      group_first.begin()) - 1;
+    };
+    // Tube groups with a crossing, not stepped yet: stepped from now on.
+    std::vector<char> fresh(groups, 0);
+    for (const auto& [a, b] : pairs)
+      for (std::uint32_t t : {a, b}) {
+        const std::size_t g = group_of(t);
+        if (correspondence.groups[g].kind != TransitionKind::kTube || crossings.step[g]) continue;
+        crossings.step[g] = fresh[g] = 1;
+        crossings.where[g] = {soup.vertices[soup.triangles[t][0]].x, soup.vertices[soup.triangles[t][0]].y};
+      }
+    const bool changed = std::find(fresh.begin(), fresh.end(), 1) != fresh.end();
+    for (const auto& [a, b] : pairs) {
+      const std::size_t ga = group_of(a), gb = group_of(b);
+      if (fresh[ga]) ++crossings.pairs[ga];
+      if (gb != ga && fresh[gb]) ++crossings.pairs[gb];
+    }
+    if (!changed) {
+      const Point3& p = soup.vertices[soup.triangles[pairs.front().first][0]];
+      slab.report.warnings.push_back(
+          {WarningKind::kNonSimpleSlab, lower.level.z, SuggestedAction::kInsertLevel, 0.5 * (lower.level.z + upper.level.z),
+           "slab " + number(lower.level.z) + ".." + number(upper.level.z) + ": " + std::to_string(pairs.size()) +
+               " pairs of triangles cross (the first near (" + number(p.x) + ", " + number(p.y) +
+               ")) and no step separates them: the surface intersects itself there; insert a level at z=" +
+               number(0.5 * (lower.level.z + upper.level.z))});
+      return slab;
+    }
+  }
 }
 
 Error make_error(ErrorCode code, const RawLevel& level, std::string message) {

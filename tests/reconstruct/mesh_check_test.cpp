@@ -1,5 +1,6 @@
 #include "reconstruct/mesh_check.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -190,6 +191,14 @@ TEST(MeshCheck, OverlappingCubesIntersect) {
   const MeshCheck c = check_mesh(mesh);
   EXPECT_TRUE(c.closed && c.manifold);
   EXPECT_GT(c.self_intersections, 0u);
+  // The pairs themselves: as many as counted, each of one triangle of
+  // either cube, in order.
+  const auto pairs = intersecting_triangles(mesh);
+  EXPECT_EQ(pairs.size(), c.self_intersections);
+  EXPECT_TRUE(std::is_sorted(pairs.begin(), pairs.end()));
+  const std::uint32_t first_cube = static_cast<std::uint32_t>(box().triangles.size());
+  for (const auto& [a, b] : pairs) EXPECT_TRUE(a < first_cube && b >= first_cube) << a << " " << b;
+  EXPECT_TRUE(intersecting_triangles(box()).empty());
 }
 
 TEST(MeshCheck, FoldedNeighboursIntersectAlongTheirSharedEdge) {

@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include "reconstruct/mesh_check.hpp"
+#include "reconstruct/tile_tube.hpp"
 #include "tests/reconstruct/level_helpers.hpp"
 #include "tests/reconstruct/shapes.hpp"
 
@@ -226,6 +227,78 @@ TEST(Skin, ReportsTheTransitionsEachShapeImplies) {
   Result<Reconstruction> torus = reconstruct(test::slice(shape("torus_lying"), 1.5));
   ASSERT_TRUE(torus.ok());
   EXPECT_EQ(torus.value().report.implied_euler_characteristic, check_mesh(torus.value().mesh).euler_characteristic);
+}
+
+// A tube whose minimum-area tiling crosses itself (femur at 120 levels, slab
+// -36.25..-35.42, had 31 such pairs): the upper contour has a thin Z fold
+// (a 0.1 mm sliver of material beside a 0.1 mm slit) that runs forward,
+// back and forward again along an edge the lower level has smooth. The fans
+// of two lower points over the fold's legs cut through each other. The
+// slab is then built as a step, which cannot cross, and flagged.
+std::vector<Point2> smooth_bottom() { return {{0, 0.4}, {2.5, 0.117}, {5, 0}, {7.5, 0.117}, {10, 0.4}, {10, 10}, {0, 10}}; }
+std::vector<Point2> z_fold_bottom() { return {{0, 0}, {8, 0}, {4, -0.1}, {10, -0.2}, {10, 10}, {0, 10}}; }
+
+std::size_t tiling_crossings(const std::vector<Point2>& lower, const std::vector<Point2>& upper) {
+  SlabMesh slab;
+  tile_tube(lower, 0, 0, upper, 1, 0, slab);
+  TriangleMesh soup;
+  for (const Point2& p : lower) soup.vertices.push_back({p.x, p.y, 0});
+  for (const Point2& p : upper) soup.vertices.push_back({p.x, p.y, 1});
+  for (const auto& t : slab.triangles) {
+    std::array<std::uint32_t, 3> r{};
+    for (std::size_t k = 0; k < 3; ++k)
+      r[k] = index_of(t[k]) + (tag_of(t[k]) == k_upper_vertex ? static_cast<std::uint32_t>(lower.size()) : 0u);
+    soup.triangles.push_back(r);
+  }
+  return intersecting_triangles(soup).size();
+}
+
+bool has_crossing_warning(const SlabReport& slab) {
+  return std::any_of(slab.warnings.begin(), slab.warnings.end(), [&](const Warning& w) {
+    return w.kind == WarningKind::kNonSimpleSlab && w.action == SuggestedAction::kInsertLevel &&
+           w.suggested_z == 0.5 * (slab.lower_z + slab.upper_z) && w.message.find("crosses itself") != std::string::npos &&
+           w.message.find("built as a step") != std::string::npos;
+  });
+}
+
+TEST(Skin, TubeWhoseTilingCrossesItselfIsBuiltAsAStep) {
+  // The mechanism: the plain tiling of the cleaned contours crosses itself.
+  const Level lower = test::make_level(0, {smooth_bottom()}), upper = test::make_level(1, {z_fold_bottom()});
+  ASSERT_GT(tiling_crossings(lower.contours[0].points, upper.contours[0].points), 0u);
+  for (bool reversed : {false, true}) {
+    ContourSet set;
+    set.levels = {raw_level(reversed ? 1 : 0, {smooth_bottom()}), raw_level(reversed ? 0 : 1, {z_fold_bottom()})};
+    Result<Reconstruction> r = reconstruct(set);
+    ASSERT_TRUE(r.ok()) << r.error().message;
+    const MeshCheck c = check_mesh(r.value().mesh);
+    EXPECT_TRUE(c.closed && c.manifold && c.outward) << "reversed " << reversed;
+    EXPECT_EQ(c.self_intersections, 0u) << "reversed " << reversed;
+    EXPECT_EQ(c.genus, 0) << "reversed " << reversed;
+    ASSERT_EQ(r.value().report.slabs.size(), 1u);
+    EXPECT_TRUE(has_crossing_warning(r.value().report.slabs[0])) << "reversed " << reversed;
+    EXPECT_EQ(r.value().report.implied_euler_characteristic, c.euler_characteristic);
+  }
+}
+
+TEST(Skin, WallWithAHoleWhoseTilingCrossesIsSteppedWithItsHole) {
+  // The same fold on a wall with a hole: the group's two tubes are stepped
+  // together, and stay two annuli (a torus once capped).
+  const auto hole = [](double r) {
+    auto c = circle(5, 5, r, 12);
+    std::reverse(c.begin(), c.end());
+    return c;
+  };
+  ContourSet set;
+  set.levels = {raw_level(0, {smooth_bottom(), hole(2)}), raw_level(1, {z_fold_bottom(), hole(2.3)})};
+  Result<Reconstruction> r = reconstruct(set);
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  const MeshCheck c = check_mesh(r.value().mesh);
+  EXPECT_TRUE(c.closed && c.manifold && c.outward);
+  EXPECT_EQ(c.self_intersections, 0u);
+  EXPECT_EQ(c.genus, 1);
+  EXPECT_EQ(c.components, 1u);
+  ASSERT_EQ(r.value().report.slabs.size(), 1u);
+  EXPECT_TRUE(has_crossing_warning(r.value().report.slabs[0]));
 }
 
 }  // namespace
