@@ -100,21 +100,27 @@ bool faces_intersect(const TriangleMesh& mesh, const Triangle& a, const Triangle
   return CGAL::do_intersect(ta, tb);
 }
 
+// Calls found(a, b) for each intersecting pair of usable triangles with at
+// least one of them in `among` (nullptr: all of them).
 template <typename Found>
-void for_each_self_intersection(const TriangleMesh& mesh, const std::vector<bool>& usable, Found&& found) {
+void for_each_self_intersection(const TriangleMesh& mesh, const std::vector<bool>& usable, Found&& found,
+                                const std::vector<bool>* among = nullptr) {
   using Box = CGAL::Box_intersection_d::Box_with_info_d<double, 3, std::uint32_t>;
-  std::vector<Box> boxes;
+  std::vector<Box> boxes, others;  // in `among`; not in it
   boxes.reserve(mesh.triangles.size());
   for (std::uint32_t t = 0; t < mesh.triangles.size(); ++t) {
     if (!usable[t]) continue;
     const auto& tri = mesh.triangles[t];
     const CGAL::Bbox_3 box = to_cgal(mesh.vertices[tri[0]]).bbox() + to_cgal(mesh.vertices[tri[1]]).bbox() +
                              to_cgal(mesh.vertices[tri[2]]).bbox();
-    boxes.emplace_back(box, t);
+    (among == nullptr || (*among)[t] ? boxes : others).emplace_back(box, t);
   }
-  CGAL::box_self_intersection_d<CGAL::Sequential_tag>(boxes.begin(), boxes.end(), [&](const Box& a, const Box& b) {
+  const auto test = [&](const Box& a, const Box& b) {
     if (faces_intersect(mesh, mesh.triangles[a.info()], mesh.triangles[b.info()])) found(a.info(), b.info());
-  });
+  };
+  CGAL::box_self_intersection_d<CGAL::Sequential_tag>(boxes.begin(), boxes.end(), test);
+  if (!others.empty() && !boxes.empty())
+    CGAL::box_intersection_d<CGAL::Sequential_tag>(boxes.begin(), boxes.end(), others.begin(), others.end(), test);
 }
 
 std::vector<bool> usable_triangles(const TriangleMesh& mesh) {
@@ -288,17 +294,34 @@ MeshCheck check_mesh(const TriangleMesh& mesh) {
   return check;
 }
 
-std::vector<std::pair<std::uint32_t, std::uint32_t>> intersecting_triangles(const TriangleMesh& mesh) {
+namespace {
+
+std::vector<std::pair<std::uint32_t, std::uint32_t>> intersecting_pairs(const TriangleMesh& mesh,
+                                                                        const std::vector<bool>* among) {
   for (const auto& t : mesh.triangles)
     for (std::uint32_t v : t)
       if (v >= mesh.vertices.size())
         throw std::invalid_argument("intersecting_triangles: a triangle refers to vertex " + std::to_string(v) + " of " +
                                     std::to_string(mesh.vertices.size()));
+  if (among != nullptr && among->size() != mesh.triangles.size())
+    throw std::invalid_argument("intersecting_triangles: one flag per triangle");
   std::vector<std::pair<std::uint32_t, std::uint32_t>> pairs;
-  for_each_self_intersection(mesh, usable_triangles(mesh),
-                             [&](std::uint32_t a, std::uint32_t b) { pairs.emplace_back(std::min(a, b), std::max(a, b)); });
+  for_each_self_intersection(
+      mesh, usable_triangles(mesh),
+      [&](std::uint32_t a, std::uint32_t b) { pairs.emplace_back(std::min(a, b), std::max(a, b)); }, among);
   std::sort(pairs.begin(), pairs.end());
   return pairs;
+}
+
+}  // namespace
+
+std::vector<std::pair<std::uint32_t, std::uint32_t>> intersecting_triangles(const TriangleMesh& mesh) {
+  return intersecting_pairs(mesh, nullptr);
+}
+
+std::vector<std::pair<std::uint32_t, std::uint32_t>> intersecting_triangles(const TriangleMesh& mesh,
+                                                                            const std::vector<bool>& among) {
+  return intersecting_pairs(mesh, &among);
 }
 
 double hausdorff_distance(const TriangleMesh& a, const TriangleMesh& b, double precision_mm) {

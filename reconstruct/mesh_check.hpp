@@ -38,6 +38,10 @@ MeshCheck check_mesh(const TriangleMesh& mesh);
 /// triangles left out). Works on any soup, manifold or not; O(n log n) in
 /// the triangles plus the pairs whose boxes meet.
 std::vector<std::pair<std::uint32_t, std::uint32_t>> intersecting_triangles(const TriangleMesh& mesh);
+/// The same pairs, only those with at least one triangle marked in `among`
+/// (one flag per triangle): the others are not tested against each other.
+std::vector<std::pair<std::uint32_t, std::uint32_t>> intersecting_triangles(const TriangleMesh& mesh,
+                                                                            const std::vector<bool>& among);
 
 /// Symmetric Hausdorff distance between two meshes, mm, sampled densely
 /// enough to be within `precision_mm` of the true value.

@@ -291,7 +291,7 @@ struct Crossings {
 
 StoredSlab build_slab_pass(const StoredLevel& lower, const StoredLevel& upper, const SkinOptions& options,
                            const Correspondence& correspondence, const Crossings& crossings,
-                           std::vector<std::size_t>& group_first) {
+                           std::vector<std::size_t>& group_first, std::vector<bool>& tiled) {
   StoredSlab slab;
   SlabReport& report = slab.report;
   report.lower_z = lower.level.z;
@@ -302,7 +302,9 @@ StoredSlab build_slab_pass(const StoredLevel& lower, const StoredLevel& upper, c
   TubeOptions tube;
   tube.band = options.tube_band;
   group_first.clear();
+  tiled.clear();
   for (std::size_t g = 0; g < correspondence.groups.size(); ++g) {
+    tiled.resize(slab.mesh.triangles.size(), false);
     const Group& group = correspondence.groups[g];
     group_first.push_back(slab.mesh.triangles.size());
     Transition t;
@@ -332,16 +334,20 @@ StoredSlab build_slab_pass(const StoredLevel& lower, const StoredLevel& upper, c
     }
     if (group.kind == TransitionKind::kTube && !stepped_group) {
       for (const auto& [l, u] : group.tubes) {
+        tiled.resize(slab.mesh.triangles.size(), false);
         const std::size_t first = slab.mesh.triangles.size();
         tile_tube(lower.level.contours[l].points, lower.level.z, lower.base[l], upper.level.contours[u].points,
                   upper.level.z, upper.base[u], slab.mesh, tube);
         const TubeFold fold = find_tube_folds(lower.level.contours[l].points, lower.base[l],
                                               upper.level.contours[u].points, upper.base[u], slab.mesh, first,
                                               k_fold_spacings * spacing);
+        tiled.resize(slab.mesh.triangles.size(), true);
         if (fold.rungs == 0) continue;
         // A tube of a wall with holes is stepped only with them: not here.
         const bool stepped = group.tubes.size() == 1 &&
                              step_instead(lower.level, l, lower.base, upper.level, u, upper.base, first, slab.mesh);
+        tiled.resize(first);
+        tiled.resize(slab.mesh.triangles.size(), !stepped);
         report.warnings.push_back(fold_warning(lower.level.z, upper.level.z, fold, stepped));
       }
       // The shelf of a tube is at least the change of its area.
@@ -406,6 +412,7 @@ StoredSlab build_slab_pass(const StoredLevel& lower, const StoredLevel& upper, c
                                    (report.ambiguous ? " including an n:m one" : "") +
                                    " between two levels: insert a level at z=" + number(z_mid)});
   }
+  tiled.resize(slab.mesh.triangles.size(), false);
   report.triangles = slab.mesh.triangles.size();
   return slab;
 }
@@ -438,6 +445,9 @@ TriangleMesh slab_soup(const StoredLevel& lower, const StoredLevel& upper, const
 // resolve: a narrow bay or spike of one level that the other has not), the
 // groups concerned are built again as steps, which never cross (the walls
 // are vertical at the contours, and the pieces of one level are disjoint).
+// Only the tiled triangles are tested (against everything in the slab):
+// steps cannot cross each other, and testing their coplanar shelves would
+// cost most of the time in exact arithmetic.
 // The slab is then checked again: stepping one group can uncover another
 // tube's crossing of it. A crossing that remains (a step with another
 // topology, or between steps of contours that touch) is reported.
@@ -449,10 +459,12 @@ StoredSlab build_slab(const StoredLevel& lower, const StoredLevel& upper, const 
   crossings.pairs.assign(groups, 0);
   crossings.where.assign(groups, Point2{});
   std::vector<std::size_t> group_first;
+  std::vector<bool> tiled;
   for (;;) {
-    StoredSlab slab = build_slab_pass(lower, upper, options, correspondence, crossings, group_first);
+    StoredSlab slab = build_slab_pass(lower, upper, options, correspondence, crossings, group_first, tiled);
+    if (std::find(tiled.begin(), tiled.end(), true) == tiled.end()) return slab;
     const TriangleMesh soup = slab_soup(lower, upper, slab.mesh);
-    const auto pairs = intersecting_triangles(soup);
+    const auto pairs = intersecting_triangles(soup, tiled);
     if (pairs.empty()) return slab;
     auto group_of = [&](std::uint32_t t) {
       return static_cast<std::size_t>(std::upper_bound(group_first.begin(), group_first.end(), std::size_t{t}) -
