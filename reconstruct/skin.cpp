@@ -1,12 +1,15 @@
 #include "reconstruct/skin.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <exception>
 #include <iterator>
 #include <map>
 #include <numeric>
+#include <optional>
+#include <set>
 #include <string>
 #include <tuple>
 #include <unordered_map>
@@ -19,6 +22,7 @@
 #include "reconstruct/cap.hpp"
 #include "reconstruct/correspondence.hpp"
 #include "reconstruct/mesh_check.hpp"
+#include "reconstruct/polygon_util.hpp"
 #include "reconstruct/tile_tube.hpp"
 #include "reconstruct/tube_fold.hpp"
 
@@ -39,6 +43,68 @@ struct StoredSlab {
   std::shared_ptr<const SlabMesh> shared;  ///< the stored slab's triangles, shared by snapshots
   SlabReport report;
   long euler_change = 0;
+  // Filled cavities (see Skin): the triangles left out, and what the slab
+  // reported before any cavity was filled through it.
+  std::shared_ptr<const std::vector<std::uint32_t>> dropped;
+  std::size_t built_warnings = 0;
+  long built_euler_change = 0;
+  // Which triangle is across each edge, built the first time a cavity
+  // search enters the slab (the slab never changes after).
+  struct Adjacency {
+    static constexpr std::uint32_t k_none = 0xffffffffu;  ///< a contour edge: the other side is the next slab
+    static constexpr std::uint32_t k_bad = 0xfffffffeu;   ///< not on exactly two triangles
+    std::vector<std::array<std::uint32_t, 3>> across;     ///< per triangle, edge k = corners k, k+1
+    std::unordered_map<std::uint64_t, std::uint32_t> contour_edge;  ///< (sorted refs) -> its triangle
+  };
+  mutable std::shared_ptr<const Adjacency> adjacency;
+};
+
+std::uint64_t edge_key(VertexRef a, VertexRef b) {
+  if (a > b) std::swap(a, b);
+  return (static_cast<std::uint64_t>(a) << 32) | b;
+}
+
+const StoredSlab::Adjacency& adjacency_of(const StoredSlab& slab) {
+  if (slab.adjacency) return *slab.adjacency;
+  auto adjacency = std::make_shared<StoredSlab::Adjacency>();
+  const auto& triangles = slab.shared->triangles;
+  adjacency->across.assign(triangles.size(), {StoredSlab::Adjacency::k_none, StoredSlab::Adjacency::k_none,
+                                              StoredSlab::Adjacency::k_none});
+  std::unordered_map<std::uint64_t, std::pair<std::uint32_t, int>> first;  // edge -> (triangle * 3 + k, uses)
+  first.reserve(2 * triangles.size());
+  for (std::uint32_t t = 0; t < triangles.size(); ++t)
+    for (std::uint32_t k = 0; k < 3; ++k) {
+      const VertexRef a = triangles[t][k], b = triangles[t][(k + 1) % 3];
+      if (tag_of(a) == tag_of(b) && tag_of(a) != k_own_vertex) {
+        const auto [it, inserted] = adjacency->contour_edge.emplace(edge_key(a, b), t);
+        if (!inserted) it->second = StoredSlab::Adjacency::k_bad;
+        continue;
+      }
+      auto [it, inserted] = first.try_emplace(edge_key(a, b), std::pair{3 * t + k, 1});
+      if (inserted) continue;
+      const std::uint32_t other = it->second.first / 3, other_k = it->second.first % 3;
+      if (++it->second.second == 2) {
+        adjacency->across[t][k] = other;
+        adjacency->across[other][other_k] = t;
+      } else {
+        adjacency->across[t][k] = StoredSlab::Adjacency::k_bad;
+        adjacency->across[other][other_k] = StoredSlab::Adjacency::k_bad;
+      }
+    }
+  for (const auto& [edge, use] : first)
+    if (use.second == 1) adjacency->across[use.first / 3][use.first % 3] = StoredSlab::Adjacency::k_bad;
+  slab.adjacency = std::move(adjacency);
+  return *slab.adjacency;
+}
+
+// A closed shell of hole walls and shelves facing inwards (negative
+// volume): a void the skin fills (see Skin).
+struct Cavity {
+  std::map<double, std::vector<std::uint32_t>> triangles;  ///< by slab (lower z), increasing
+  std::set<std::pair<double, std::size_t>> contours;       ///< (level z, contour) of its walls
+  double warned_slab = 0;           ///< lower z of the slab whose report names it
+  long euler = 0;                   ///< V - E + F of the shell (a sphere: 2)
+  Warning warning;
 };
 
 std::string number(double v) {
@@ -417,6 +483,13 @@ StoredSlab build_slab_pass(const StoredLevel& lower, const StoredLevel& upper, c
   return slab;
 }
 
+// What the slab reports before any cavity is filled through it.
+StoredSlab built(StoredSlab slab) {
+  slab.built_warnings = slab.report.warnings.size();
+  slab.built_euler_change = slab.euler_change;
+  return slab;
+}
+
 // The slab's triangles as a mesh of their own: the lower level's points,
 // the upper level's, then the slab's own vertices.
 TriangleMesh slab_soup(const StoredLevel& lower, const StoredLevel& upper, const SlabMesh& mesh) {
@@ -462,10 +535,10 @@ StoredSlab build_slab(const StoredLevel& lower, const StoredLevel& upper, const 
   std::vector<bool> tiled;
   for (;;) {
     StoredSlab slab = build_slab_pass(lower, upper, options, correspondence, crossings, group_first, tiled);
-    if (std::find(tiled.begin(), tiled.end(), true) == tiled.end()) return slab;
+    if (std::find(tiled.begin(), tiled.end(), true) == tiled.end()) return built(std::move(slab));
     const TriangleMesh soup = slab_soup(lower, upper, slab.mesh);
     const auto pairs = intersecting_triangles(soup, tiled);
-    if (pairs.empty()) return slab;
+    if (pairs.empty()) return built(std::move(slab));
     auto group_of = [&](std::uint32_t t) {
       return static_cast<std::size_t>(std::upper_bound(group_first.begin(), group_first.end(), std::size_t{t}) -
                                       group_first.begin()) - 1;
@@ -493,7 +566,7 @@ StoredSlab build_slab(const StoredLevel& lower, const StoredLevel& upper, const 
                " pairs of triangles cross (the first near (" + number(p.x) + ", " + number(p.y) +
                ")) and no step separates them: the surface intersects itself there; insert a level at z=" +
                number(0.5 * (lower.level.z + upper.level.z))});
-      return slab;
+      return built(std::move(slab));
     }
   }
 }
@@ -515,7 +588,187 @@ struct Skin::Impl {
   std::shared_ptr<spdlog::logger> logger;
   std::map<double, StoredLevel> levels;
   std::map<double, StoredSlab> slabs;  ///< by lower z
+  std::vector<Cavity> cavities;        ///< filled
   bool finished = false;
+
+  // A filled cavity spans at most this many slabs and triangles: the search
+  // from a hole stops there (and the hole is left as it is).
+  static constexpr std::size_t k_cavity_slabs = 8;
+  static constexpr std::size_t k_cavity_triangles = 20000;
+
+  static std::size_t contour_of(const StoredLevel& level, std::uint32_t index) {
+    return static_cast<std::size_t>(std::upper_bound(level.base.begin(), level.base.end(), index) - level.base.begin()) - 1;
+  }
+
+  // The closed shell through the walls of hole `c` of the level at `z`,
+  // when it is a cavity to fill: made of hole walls and shelves only (no
+  // outer wall, no end level), facing inwards, spanning few slabs, with no
+  // other contour inside its box.
+  std::optional<Cavity> find_cavity(double z, std::size_t c) const {
+    const StoredLevel& start = levels.at(z);
+    if (start.level.forest.nodes[c].depth % 2 == 0) return std::nullopt;
+    // Start on a wall of c: in the slab above the level, else below.
+    double start_slab = z;
+    VertexRef tag = k_lower_vertex;
+    if (!slabs.count(z)) {
+      const auto it = levels.find(z);
+      if (it == levels.begin()) return std::nullopt;
+      start_slab = std::prev(it)->first;
+      tag = k_upper_vertex;
+    }
+    const auto& start_edges = adjacency_of(slabs.at(start_slab)).contour_edge;
+    const auto first = start_edges.find(edge_key(tag | start.base[c], tag | (start.base[c] + 1)));
+    if (first == start_edges.end() || first->second == StoredSlab::Adjacency::k_bad) return std::nullopt;
+
+    Cavity cavity;
+    std::map<double, std::unordered_set<std::uint32_t>> seen;
+    std::vector<std::pair<double, std::uint32_t>> queue{{start_slab, first->second}};
+    seen[start_slab].insert(first->second);
+    std::size_t triangles = 0;
+    std::unordered_set<std::uint64_t> vertices;  // (level or slab, index), for V - E + F
+    std::map<double, int> ids;                   // levels and slabs by z: small numbers for the keys
+    auto id = [&](double key_z, int kind) {
+      const auto [it, inserted] = ids.try_emplace(key_z, static_cast<int>(ids.size()));
+      return (static_cast<std::uint64_t>(kind) << 62) | (static_cast<std::uint64_t>(it->second) << 32);
+    };
+    const Point2 origin = start.vertices->points[start.base[c]];
+    double volume = 0, x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300, z_lo = 1e300, z_hi = -1e300;
+    while (!queue.empty()) {
+      const auto [slab_z, t] = queue.back();
+      queue.pop_back();
+      const StoredSlab& slab = slabs.at(slab_z);
+      const double upper_z = slab.report.upper_z;
+      const StoredLevel& lower = levels.at(slab_z);
+      const StoredLevel& upper = levels.at(upper_z);
+      const auto& tri = slab.shared->triangles[t];
+      std::array<Point3, 3> corner{};
+      for (std::size_t k = 0; k < 3; ++k) {
+        const VertexRef r = tri[k];
+        const std::uint32_t i = index_of(r);
+        if (tag_of(r) == k_own_vertex) {
+          corner[k] = slab.shared->vertices[i];
+          vertices.insert(id(slab_z, 2) | i);
+          continue;
+        }
+        const StoredLevel& level = tag_of(r) == k_lower_vertex ? lower : upper;
+        const std::size_t contour = contour_of(level, i);
+        if (level.level.forest.nodes[contour].depth % 2 == 0) return std::nullopt;  // an outer wall: not a void's shell
+        cavity.contours.insert({level.level.z, contour});
+        const Point2& p = level.vertices->points[i];
+        corner[k] = {p.x, p.y, level.level.z};
+        vertices.insert(id(level.level.z, 1) | i);
+        z_lo = std::min(z_lo, level.level.z), z_hi = std::max(z_hi, level.level.z);
+      }
+      for (const Point3& p : corner) x0 = std::min(x0, p.x), y0 = std::min(y0, p.y), x1 = std::max(x1, p.x), y1 = std::max(y1, p.y);
+      const double ax = corner[0].x - origin.x, ay = corner[0].y - origin.y, az = corner[0].z - z;
+      const double bx = corner[1].x - origin.x, by = corner[1].y - origin.y, bz = corner[1].z - z;
+      const double cx = corner[2].x - origin.x, cy = corner[2].y - origin.y, cz = corner[2].z - z;
+      volume += (ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx)) / 6.0;
+      cavity.triangles[slab_z].push_back(t);
+      if (++triangles > k_cavity_triangles || cavity.triangles.size() > k_cavity_slabs) return std::nullopt;
+      const StoredSlab::Adjacency& adjacency = adjacency_of(slab);
+      for (std::size_t k = 0; k < 3; ++k) {
+        const VertexRef a = tri[k], b = tri[(k + 1) % 3];
+        std::uint32_t next = adjacency.across[t][k];
+        double next_slab = slab_z;
+        if (next == StoredSlab::Adjacency::k_bad) return std::nullopt;  // not a manifold edge: leave it
+        if (next == StoredSlab::Adjacency::k_none) {
+          // A contour edge: the other side is in the neighbouring slab; none
+          // at an end level (its cap: the shell is open there).
+          VertexRef flipped = k_lower_vertex;
+          if (tag_of(a) == k_lower_vertex) {
+            const auto it = levels.find(slab_z);
+            if (it == levels.begin()) return std::nullopt;
+            next_slab = std::prev(it)->first;
+            flipped = k_upper_vertex;
+          } else {
+            if (!slabs.count(upper_z)) return std::nullopt;
+            next_slab = upper_z;
+          }
+          const auto& edges = adjacency_of(slabs.at(next_slab)).contour_edge;
+          const auto it = edges.find(edge_key(flipped | index_of(a), flipped | index_of(b)));
+          if (it == edges.end() || it->second == StoredSlab::Adjacency::k_bad) return std::nullopt;
+          next = it->second;
+        }
+        if (seen[next_slab].insert(next).second) queue.push_back({next_slab, next});
+      }
+    }
+    if (!(volume < 0)) return std::nullopt;
+    // Nothing else inside: no other contour of its levels within its box.
+    for (auto it = levels.lower_bound(z_lo); it != levels.end() && it->first <= z_hi; ++it)
+      for (std::size_t k = 0; k < it->second.level.contours.size(); ++k) {
+        if (cavity.contours.count({it->first, k})) continue;
+        if (BoundingBox{x0, y0, x1, y1}.contains(bounding_box(it->second.level.contours[k].points))) return std::nullopt;
+      }
+    for (auto& [slab_z, list] : cavity.triangles) std::sort(list.begin(), list.end());
+    // Closed: every edge on two triangles, E = 3F / 2.
+    const long euler = static_cast<long>(vertices.size()) - static_cast<long>(triangles) / 2;
+    cavity.euler = euler;
+    cavity.warned_slab = cavity.triangles.rbegin()->first;
+    const StoredSlab& warned = slabs.at(cavity.warned_slab);
+    const double z_mid = 0.5 * (warned.report.lower_z + warned.report.upper_z);
+    cavity.warning = {WarningKind::kNonSimpleSlab, warned.report.lower_z, SuggestedAction::kInsertLevel, z_mid,
+                      "slab " + number(warned.report.lower_z) + ".." + number(warned.report.upper_z) + ": a hole of " +
+                          (z_lo == z_hi ? "the level at z=" + number(z_lo)
+                                        : "the levels z=" + number(z_lo) + ".." + number(z_hi)) +
+                          " is closed above and below (a void of " + number(-volume) + " mm^3 near (" +
+                          number(0.5 * (x0 + x1)) + ", " + number(0.5 * (y0 + y1)) +
+                          ")); a probe cannot reach a void: the hole opens between the levels (a tunnel finer than " +
+                          "the spacing); filled; insert a level at z=" + number(z_mid)};
+    return cavity;
+  }
+
+  // After the slabs at `built` (lower z) were built: the cavities through
+  // them are found again, from the holes of `around` (levels) and of the
+  // cavities they replace; the slabs concerned get their triangles left
+  // out, warnings and Euler change from the cavities through them.
+  void refresh_cavities(const std::vector<double>& built, const std::vector<double>& around) {
+    std::set<double> touched(built.begin(), built.end());
+    std::vector<std::pair<double, std::size_t>> candidates;
+    for (auto it = cavities.begin(); it != cavities.end();) {
+      const bool stale = std::any_of(built.begin(), built.end(), [&](double z) { return it->triangles.count(z) > 0; });
+      if (!stale) {
+        ++it;
+        continue;
+      }
+      for (const auto& [z, list] : it->triangles) touched.insert(z);
+      candidates.insert(candidates.end(), it->contours.begin(), it->contours.end());
+      it = cavities.erase(it);
+    }
+    for (double z : around) {
+      const auto it = levels.find(z);
+      if (it == levels.end()) continue;
+      for (std::size_t c = 0; c < it->second.level.contours.size(); ++c)
+        if (it->second.level.forest.nodes[c].depth % 2 == 1) candidates.push_back({z, c});
+    }
+    for (const auto& [z, c] : candidates) {
+      if (!levels.count(z)) continue;
+      const bool known = std::any_of(cavities.begin(), cavities.end(), [&](const Cavity& k) { return k.contours.count({z, c}) > 0; });
+      if (known) continue;
+      if (std::optional<Cavity> found = find_cavity(z, c)) {
+        for (const auto& [slab_z, list] : found->triangles) touched.insert(slab_z);
+        cavities.push_back(std::move(*found));
+      }
+    }
+    for (double z : touched) {
+      const auto it = slabs.find(z);
+      if (it == slabs.end()) continue;
+      StoredSlab& slab = it->second;
+      slab.report.warnings.resize(slab.built_warnings);
+      slab.euler_change = slab.built_euler_change;
+      std::vector<std::uint32_t> dropped;
+      for (const Cavity& cavity : cavities) {
+        if (const auto list = cavity.triangles.find(z); list != cavity.triangles.end())
+          dropped.insert(dropped.end(), list->second.begin(), list->second.end());
+        if (cavity.warned_slab == z) {
+          slab.report.warnings.push_back(cavity.warning);
+          slab.euler_change -= cavity.euler;  // a closed component left out
+        }
+      }
+      std::sort(dropped.begin(), dropped.end());
+      slab.dropped = dropped.empty() ? nullptr : std::make_shared<const std::vector<std::uint32_t>>(std::move(dropped));
+    }
+  }
 
   void log_slab(const StoredSlab& slab) const {
     if (!logger) return;
@@ -570,6 +823,13 @@ struct Skin::Impl {
     if (logger)
       logger->debug("level z={}: {} contours, {} points", z, stored.report.contours, stored.report.points);
     levels.emplace(z, std::move(stored));
+    std::vector<double> built, around{z};
+    if (has_below) built.push_back(std::prev(levels.find(z))->first), around.push_back(built.back());
+    if (has_above) built.push_back(z), around.push_back(std::next(levels.find(z))->first);
+    refresh_cavities(built, around);
+    for (double b : built)
+      for (std::size_t w = slabs.at(b).built_warnings; w < slabs.at(b).report.warnings.size(); ++w)
+        if (logger) logger->warn("{}", slabs.at(b).report.warnings[w].message);
     return {};
   }
 };
@@ -614,7 +874,7 @@ std::size_t SkinMeshSnapshot::vertex_count() const {
 
 std::size_t SkinMeshSnapshot::triangle_count() const {
   std::size_t n = 0;
-  for (const auto& slab : slabs) n += slab.mesh->triangles.size();
+  for (const auto& slab : slabs) n += slab.mesh->triangles.size() - (slab.dropped ? slab.dropped->size() : 0);
   for (const auto& cap : caps) n += cap.triangles.size();
   return n;
 }
@@ -633,7 +893,14 @@ TriangleMesh assemble_mesh(const SkinMeshSnapshot& snapshot) {
     const std::uint32_t lower = offset.at(slab.lower), upper = offset.at(slab.upper);
     const std::uint32_t own = static_cast<std::uint32_t>(mesh.vertices.size());
     mesh.vertices.insert(mesh.vertices.end(), slab.mesh->vertices.begin(), slab.mesh->vertices.end());
-    for (const auto& t : slab.mesh->triangles) {
+    const std::uint32_t* skip = slab.dropped ? slab.dropped->data() : nullptr;
+    const std::uint32_t* skip_end = slab.dropped ? skip + slab.dropped->size() : nullptr;
+    for (std::uint32_t index = 0; index < slab.mesh->triangles.size(); ++index) {
+      if (skip != skip_end && *skip == index) {  // a filled cavity's
+        ++skip;
+        continue;
+      }
+      const auto& t = slab.mesh->triangles[index];
       std::array<std::uint32_t, 3> resolved{};
       for (int k = 0; k < 3; ++k) {
         const VertexRef r = t[static_cast<std::size_t>(k)];
@@ -666,7 +933,7 @@ SkinMeshSnapshot Skin::mesh_snapshot() const {
   };
   snapshot.slabs.reserve(impl_->slabs.size());
   for (const auto& [z, slab] : impl_->slabs)
-    snapshot.slabs.push_back({index(slab.report.lower_z), index(slab.report.upper_z), slab.shared});
+    snapshot.slabs.push_back({index(slab.report.lower_z), index(slab.report.upper_z), slab.shared, slab.dropped});
   if (impl_->finished && impl_->levels.size() >= 2) {
     // Flat caps on the two end levels, facing down at the bottom and up at the top.
     auto cap = [&](const StoredLevel& level, bool facing_up) {

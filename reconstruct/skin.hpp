@@ -84,6 +84,9 @@ struct SkinMeshSnapshot {
   struct Slab {
     std::size_t lower = 0, upper = 0;             ///< indices into levels
     std::shared_ptr<const SlabMesh> mesh;
+    /// Triangles of mesh left out, increasing: the walls of filled cavities
+    /// (see Skin). nullptr when none.
+    std::shared_ptr<const std::vector<std::uint32_t>> dropped;
   };
   struct Cap {
     std::size_t level = 0;                        ///< index into levels
@@ -100,6 +103,16 @@ struct SkinMeshSnapshot {
 /// order, as Skin::mesh() gave when the snapshot was taken. O(total).
 TriangleMesh assemble_mesh(const SkinMeshSnapshot& snapshot);
 
+/// Cavities: a hole of one level (or a few) that no hole of the levels
+/// around it continues is closed above and below: the skin would enclose a
+/// void, a closed shell of its own facing inwards. A probe cannot measure a
+/// void it cannot reach, so such a hole is open somewhere between the
+/// levels (a tunnel finer than the spacing, or one running along them).
+/// The skin fills it: the shell's triangles are left out of the mesh (a
+/// closed component removed, the rest unchanged), and the slab that closed
+/// it carries a kNonSimpleSlab warning with kInsertLevel at the hole's
+/// level. Only shells of hole walls and shelves are filled, spanning at most
+/// a few levels, with no other contour inside them.
 class Skin {
  public:
   explicit Skin(SkinOptions options = {}, std::shared_ptr<spdlog::logger> logger = nullptr);

@@ -43,13 +43,6 @@ struct OpenGap {
 // Measured on the recon-core skin of commit f546244 (bench_dev_meshes, test output).
 constexpr OpenGap k_open_gaps[] = {
     {"rotor_small", 30, "hausdorff", "H = 2.0 h"},
-    // Release build, 2026-12-17. The 31 self-intersections (one tube of
-    // slab -36.25..-35.42 whose tiling crossed itself) are gone: that slab
-    // is now built as a step. Not outward: 3 of its 4 components are
-    // cavity shells (negative volume, inside the part): holes of one or two
-    // levels that no hole of the next level continues, closed between the
-    // levels (tunnels finer than the spacing).
-    {"femur", 120, "surface", "not outward: 3 cavity shells (0 self-intersections)"},
 };
 
 const OpenGap* open_gap(const Case& c, std::string_view check) {

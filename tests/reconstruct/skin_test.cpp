@@ -301,5 +301,77 @@ TEST(Skin, WallWithAHoleWhoseTilingCrossesIsSteppedWithItsHole) {
   EXPECT_TRUE(has_crossing_warning(r.value().report.slabs[0]));
 }
 
+// A hole of one level that neither neighbour continues (femur at 60 and 120
+// levels had 5 and 3): the skin would enclose a void, a closed shell of its
+// own facing inwards (negative volume: not outward). A probe cannot reach a
+// void, so the skin fills it, and says where to probe.
+std::vector<Point2> pore() {
+  auto c = circle(5, 5, 1, 12);
+  std::reverse(c.begin(), c.end());
+  return c;
+}
+
+bool has_cavity_warning(const SkinReport& report) {
+  for (const SlabReport& slab : report.slabs)
+    for (const Warning& w : slab.warnings)
+      if (w.kind == WarningKind::kNonSimpleSlab && w.action == SuggestedAction::kInsertLevel &&
+          w.message.find("closed above and below") != std::string::npos)
+        return true;
+  return false;
+}
+
+TEST(Skin, HoleClosedAboveAndBelowIsFilled) {
+  const auto square = rectangle(0, 0, 10, 10);
+  for (bool reversed : {false, true}) {
+    ContourSet set;
+    for (int k = 0; k < 5; ++k) {
+      std::vector<std::vector<Point2>> contours{square};
+      if (k == 2) contours.push_back(pore());
+      set.levels.push_back(raw_level(reversed ? -k : k, contours));
+    }
+    Result<Reconstruction> r = reconstruct(set);
+    ASSERT_TRUE(r.ok()) << r.error().message;
+    const MeshCheck c = check_mesh(r.value().mesh);
+    EXPECT_TRUE(c.closed && c.manifold && c.outward) << "reversed " << reversed;
+    EXPECT_EQ(c.components, 1u) << "reversed " << reversed;
+    EXPECT_EQ(c.genus, 0);
+    EXPECT_EQ(c.self_intersections, 0u);
+    EXPECT_NEAR(c.volume, 400, 1e-9);  // the box, without a void
+    EXPECT_TRUE(has_cavity_warning(r.value().report));
+    EXPECT_EQ(r.value().report.implied_euler_characteristic, c.euler_characteristic);
+  }
+}
+
+TEST(Skin, FilledHoleReopensWhenALevelBetweenShowsItsWayOut) {
+  // The same pore, then a level just above it where a slot joins the pore to
+  // the outside: the hole is not closed above any more, the void is part of
+  // the outside, and the skin is one closed surface again with the pore.
+  const auto square = rectangle(0, 0, 10, 10);
+  Skin skin;
+  for (int k = 0; k < 5; ++k) {
+    std::vector<std::vector<Point2>> contours{square};
+    if (k == 2) contours.push_back(pore());
+    ASSERT_TRUE(skin.add_level(raw_level(k, contours)).ok());
+  }
+  ASSERT_TRUE(skin.finish().ok());
+  const TriangleMesh filled = skin.mesh();
+  const SkinMeshSnapshot before = skin.mesh_snapshot();
+  EXPECT_TRUE(has_cavity_warning(skin.report()));
+  // A U around the pore's place, open to -x: material everywhere but a
+  // slot from the pore to the left side.
+  const std::vector<Point2> slotted{{0, 0}, {10, 0}, {10, 10}, {0, 10}, {0, 5.5}, {5.5, 5.5}, {5.5, 4.5}, {0, 4.5}};
+  ASSERT_TRUE(skin.insert_level(raw_level(2.5, {slotted})).ok());
+  const MeshCheck c = check_mesh(skin.mesh());
+  EXPECT_TRUE(c.closed && c.manifold && c.outward);
+  EXPECT_EQ(c.components, 1u);
+  EXPECT_EQ(c.self_intersections, 0u);
+  EXPECT_LT(c.volume, 400 - 0.5);  // the pore and the slot are void
+  EXPECT_FALSE(has_cavity_warning(skin.report()));
+  // The snapshot taken before is still the filled mesh.
+  const TriangleMesh again = assemble_mesh(before);
+  EXPECT_EQ(again.triangles, filled.triangles);
+  EXPECT_EQ(before.triangle_count(), filled.triangles.size());
+}
+
 }  // namespace
 }  // namespace lamina::reconstruct
