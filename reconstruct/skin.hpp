@@ -12,8 +12,10 @@
 // Errors are values (Status, Result): no call throws on bad input, and a
 // failed call leaves the Skin exactly as it was.
 //
-// Cost: add_level and insert_level touch only the new level and the one or
-// two slabs next to it (triangles are stored per slab); mesh() assembles
+// Cost: add_level and insert_level build only the one or two slabs next to
+// the new level (triangles are stored per slab; filling a cavity, below,
+// also marks the triangles of its shell in the few slabs it spans, and
+// searches them once for it); mesh() assembles
 // everything and is O(total size). mesh_snapshot() shares the stored pieces
 // instead of copying them: O(levels) pointer copies, for a publisher that
 // takes a revision after every level and assembles it only when asked.
