@@ -1,12 +1,15 @@
 #include "reconstruct/skin.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <exception>
 #include <iterator>
 #include <map>
 #include <numeric>
+#include <optional>
+#include <set>
 #include <string>
 #include <tuple>
 #include <unordered_map>
@@ -18,6 +21,8 @@
 #include "reconstruct/branch.hpp"
 #include "reconstruct/cap.hpp"
 #include "reconstruct/correspondence.hpp"
+#include "reconstruct/mesh_check.hpp"
+#include "reconstruct/polygon_util.hpp"
 #include "reconstruct/tile_tube.hpp"
 #include "reconstruct/tube_fold.hpp"
 
@@ -38,6 +43,68 @@ struct StoredSlab {
   std::shared_ptr<const SlabMesh> shared;  ///< the stored slab's triangles, shared by snapshots
   SlabReport report;
   long euler_change = 0;
+  // Filled cavities (see Skin): the triangles left out, and what the slab
+  // reported before any cavity was filled through it.
+  std::shared_ptr<const std::vector<std::uint32_t>> dropped;
+  std::size_t built_warnings = 0;
+  long built_euler_change = 0;
+  // Which triangle is across each edge, built the first time a cavity
+  // search enters the slab (the slab never changes after).
+  struct Adjacency {
+    static constexpr std::uint32_t k_none = 0xffffffffu;  ///< a contour edge: the other side is the next slab
+    static constexpr std::uint32_t k_bad = 0xfffffffeu;   ///< not on exactly two triangles
+    std::vector<std::array<std::uint32_t, 3>> across;     ///< per triangle, edge k = corners k, k+1
+    std::unordered_map<std::uint64_t, std::uint32_t> contour_edge;  ///< (sorted refs) -> its triangle
+  };
+  mutable std::shared_ptr<const Adjacency> adjacency;
+};
+
+std::uint64_t edge_key(VertexRef a, VertexRef b) {
+  if (a > b) std::swap(a, b);
+  return (static_cast<std::uint64_t>(a) << 32) | b;
+}
+
+const StoredSlab::Adjacency& adjacency_of(const StoredSlab& slab) {
+  if (slab.adjacency) return *slab.adjacency;
+  auto adjacency = std::make_shared<StoredSlab::Adjacency>();
+  const auto& triangles = slab.shared->triangles;
+  adjacency->across.assign(triangles.size(), {StoredSlab::Adjacency::k_none, StoredSlab::Adjacency::k_none,
+                                              StoredSlab::Adjacency::k_none});
+  std::unordered_map<std::uint64_t, std::pair<std::uint32_t, int>> first;  // edge -> (triangle * 3 + k, uses)
+  first.reserve(2 * triangles.size());
+  for (std::uint32_t t = 0; t < triangles.size(); ++t)
+    for (std::uint32_t k = 0; k < 3; ++k) {
+      const VertexRef a = triangles[t][k], b = triangles[t][(k + 1) % 3];
+      if (tag_of(a) == tag_of(b) && tag_of(a) != k_own_vertex) {
+        const auto [it, inserted] = adjacency->contour_edge.emplace(edge_key(a, b), t);
+        if (!inserted) it->second = StoredSlab::Adjacency::k_bad;
+        continue;
+      }
+      auto [it, inserted] = first.try_emplace(edge_key(a, b), std::pair{3 * t + k, 1});
+      if (inserted) continue;
+      const std::uint32_t other = it->second.first / 3, other_k = it->second.first % 3;
+      if (++it->second.second == 2) {
+        adjacency->across[t][k] = other;
+        adjacency->across[other][other_k] = t;
+      } else {
+        adjacency->across[t][k] = StoredSlab::Adjacency::k_bad;
+        adjacency->across[other][other_k] = StoredSlab::Adjacency::k_bad;
+      }
+    }
+  for (const auto& [edge, use] : first)
+    if (use.second == 1) adjacency->across[use.first / 3][use.first % 3] = StoredSlab::Adjacency::k_bad;
+  slab.adjacency = std::move(adjacency);
+  return *slab.adjacency;
+}
+
+// A closed shell of hole walls and shelves facing inwards (negative
+// volume): a void the skin fills (see Skin).
+struct Cavity {
+  std::map<double, std::vector<std::uint32_t>> triangles;  ///< by slab (lower z), increasing
+  std::set<std::pair<double, std::size_t>> contours;       ///< (level z, contour) of its walls
+  double warned_slab = 0;           ///< lower z of the slab whose report names it
+  long euler = 0;                   ///< V - E + F of the shell (a sphere: 2)
+  Warning warning;
 };
 
 std::string number(double v) {
@@ -129,6 +196,73 @@ bool bounded_by(const SlabMesh& mesh, std::size_t first_triangle, std::uint32_t 
   return once == contour_edges;
 }
 
+// Whether the triangles from `first` on are one annulus per tube (l, u) of
+// `tubes`, bounded by exactly contour l of the lower level and contour u of
+// the upper one: every edge on two triangles but the contours' edges (on
+// one), one edge-connected component per tube holding both its contours,
+// and V - E + F = 0 for each (a connected surface with two boundary loops
+// and no handle).
+bool annuli_of(const SlabMesh& mesh, std::size_t first_triangle, const std::vector<std::pair<std::size_t, std::size_t>>& tubes,
+               const std::vector<std::uint32_t>& lower_base, const std::vector<std::uint32_t>& upper_base,
+               const Level& lower, const Level& upper) {
+  const std::size_t count = mesh.triangles.size() - first_triangle;
+  if (count == 0) return false;
+  auto key = [](VertexRef a, VertexRef b) {
+    if (a > b) std::swap(a, b);
+    return (static_cast<std::uint64_t>(a) << 32) | b;
+  };
+  std::unordered_map<std::uint64_t, std::vector<std::uint32_t>> uses;  // edge -> triangles (local)
+  for (std::size_t t = 0; t < count; ++t)
+    for (std::size_t k = 0; k < 3; ++k) {
+      const auto& tri = mesh.triangles[first_triangle + t];
+      uses[key(tri[k], tri[(k + 1) % 3])].push_back(static_cast<std::uint32_t>(t));
+    }
+  std::vector<std::size_t> parent(count);
+  std::iota(parent.begin(), parent.end(), std::size_t{0});
+  auto find = [&](std::size_t i) {
+    while (parent[i] != i) i = parent[i] = parent[parent[i]];
+    return i;
+  };
+  std::size_t once = 0;
+  for (const auto& [edge, on] : uses) {
+    if (on.size() == 1) ++once;
+    else if (on.size() == 2) parent[find(on[0])] = find(on[1]);
+    else return false;
+  }
+  // The contours' edges: on one triangle each; their component per tube.
+  std::size_t contour_edges = 0;
+  std::vector<std::size_t> component_of_tube;
+  for (const auto& [l, u] : tubes) {
+    std::size_t component = count;  // none yet
+    for (auto [tag, base, n] : {std::tuple{k_lower_vertex, lower_base[l], lower.contours[l].points.size()},
+                                std::tuple{k_upper_vertex, upper_base[u], upper.contours[u].points.size()}})
+      for (std::size_t i = 0; i < n; ++i) {
+        const auto it = uses.find(key(tag | (base + static_cast<std::uint32_t>(i)),
+                                      tag | (base + static_cast<std::uint32_t>((i + 1) % n))));
+        if (it == uses.end() || it->second.size() != 1) return false;
+        const std::size_t c = find(it->second[0]);
+        if (component == count) component = c;
+        else if (c != component) return false;
+        ++contour_edges;
+      }
+    if (std::find(component_of_tube.begin(), component_of_tube.end(), component) != component_of_tube.end()) return false;
+    component_of_tube.push_back(component);
+  }
+  if (once != contour_edges) return false;
+  // V - E + F per component; every triangle lies in a tube's component.
+  std::unordered_map<std::size_t, long> euler;
+  std::unordered_map<VertexRef, std::size_t> vertex_component;
+  for (std::size_t t = 0; t < count; ++t) {
+    const std::size_t c = find(t);
+    if (std::find(component_of_tube.begin(), component_of_tube.end(), c) == component_of_tube.end()) return false;
+    euler[c] += 1;
+    for (VertexRef v : mesh.triangles[first_triangle + t])
+      if (vertex_component.emplace(v, c).second) euler[c] += 1;
+  }
+  for (const auto& [edge, on] : uses) euler[find(on[0])] -= 1;
+  return std::all_of(euler.begin(), euler.end(), [](const auto& e) { return e.second == 0; });
+}
+
 // V - E + F of the triangles from `first` on (an annulus: 0).
 long euler_characteristic(const SlabMesh& mesh, std::size_t first_triangle) {
   std::unordered_set<VertexRef> vertices;
@@ -208,6 +342,17 @@ Warning overlap_warning(double lower_z, double upper_z, std::size_t pieces) {
               "gap at mid-slab so as not to add a handle; insert a level at z=" + number(z_mid)};
 }
 
+// Tubes whose tiling crossed itself or a neighbouring tube of the slab.
+Warning crossing_warning(double lower_z, double upper_z, std::size_t pairs, const Point2& where, bool stepped) {
+  const double z_mid = 0.5 * (lower_z + upper_z);
+  return {WarningKind::kNonSimpleSlab, lower_z, SuggestedAction::kInsertLevel, z_mid,
+          "slab " + number(lower_z) + ".." + number(upper_z) + ": the tiling of a tube crosses itself or a neighbour (" +
+              std::to_string(pairs) + " pairs of triangles, near (" + number(where.x) + ", " + number(where.y) +
+              ")): a narrow bay, spike or wall of one level that the other has not; " +
+              (stepped ? "built as a step at mid-slab" : "left crossed (a step would change the topology)") +
+              "; insert a level at z=" + number(z_mid)};
+}
+
 Warning plateau_warning(double lower_z, double upper_z, double shelf) {
   const double spacing = upper_z - lower_z;
   return {WarningKind::kPlateau, lower_z, SuggestedAction::kShiftLevel, lower_z + 0.25 * spacing,
@@ -215,36 +360,73 @@ Warning plateau_warning(double lower_z, double upper_z, double shelf) {
               " mm^2 (a plateau: a face nearly parallel to the levels); shift the nearer level off the face"};
 }
 
-StoredSlab build_slab(const StoredLevel& lower, const StoredLevel& upper, const SkinOptions& options) {
+// Where the tilings of a slab cross (the pairs of triangles that intersect),
+// and the groups to build as steps instead.
+struct Crossings {
+  std::vector<char> step;               ///< per group: build as a step at mid-slab
+  std::vector<std::size_t> pairs;       ///< per group: crossing pairs that made it a step
+  std::vector<Point2> where;            ///< per group: a point of one of them
+};
+
+StoredSlab build_slab_pass(const StoredLevel& lower, const StoredLevel& upper, const SkinOptions& options,
+                           const Correspondence& correspondence, const Crossings& crossings,
+                           std::vector<std::size_t>& group_first, std::vector<bool>& tiled) {
   StoredSlab slab;
   SlabReport& report = slab.report;
   report.lower_z = lower.level.z;
   report.upper_z = upper.level.z;
   const double spacing = upper.level.z - lower.level.z;
   const double z_mid = 0.5 * (lower.level.z + upper.level.z);
-  const Correspondence correspondence = correspond(lower.level, upper.level);
   std::size_t critical_groups = 0;
   TubeOptions tube;
   tube.band = options.tube_band;
-  for (const Group& group : correspondence.groups) {
+  group_first.clear();
+  tiled.clear();
+  for (std::size_t g = 0; g < correspondence.groups.size(); ++g) {
+    tiled.resize(slab.mesh.triangles.size(), false);
+    const Group& group = correspondence.groups[g];
+    group_first.push_back(slab.mesh.triangles.size());
     Transition t;
     t.kind = group.kind;
     t.lower_contours = input_indices(lower.level, group.lower_contours);
     t.upper_contours = input_indices(upper.level, group.upper_contours);
     t.ambiguous = group.kind == TransitionKind::kComplex;
     t.iou = group.iou;
-    if (group.kind == TransitionKind::kTube) {
+    bool stepped_group = false;
+    if (group.kind == TransitionKind::kTube && crossings.step[g]) {
+      // The tiling crossed itself or a neighbour (see build_slab): the step
+      // of the whole group (walls of every contour up to mid-slab, shelves
+      // there) is free of crossings, and is kept when it is an annulus per
+      // tube like the tiling it replaces.
+      const std::size_t first = slab.mesh.triangles.size();
+      const std::size_t own_vertices = slab.mesh.vertices.size();
+      const BranchResult step = build_branch(lower.level, group.lower_contours, lower.base, upper.level,
+                                             group.upper_contours, upper.base, slab.mesh);
+      stepped_group = step.added_vertices == 0 && annuli_of(slab.mesh, first, group.tubes, lower.base, upper.base,
+                                                            lower.level, upper.level);
+      if (!stepped_group) {
+        slab.mesh.triangles.resize(first);
+        slab.mesh.vertices.resize(own_vertices);
+      }
+      report.warnings.push_back(crossing_warning(lower.level.z, upper.level.z, crossings.pairs[g], crossings.where[g],
+                                                 stepped_group));
+    }
+    if (group.kind == TransitionKind::kTube && !stepped_group) {
       for (const auto& [l, u] : group.tubes) {
+        tiled.resize(slab.mesh.triangles.size(), false);
         const std::size_t first = slab.mesh.triangles.size();
         tile_tube(lower.level.contours[l].points, lower.level.z, lower.base[l], upper.level.contours[u].points,
                   upper.level.z, upper.base[u], slab.mesh, tube);
         const TubeFold fold = find_tube_folds(lower.level.contours[l].points, lower.base[l],
                                               upper.level.contours[u].points, upper.base[u], slab.mesh, first,
                                               k_fold_spacings * spacing);
+        tiled.resize(slab.mesh.triangles.size(), true);
         if (fold.rungs == 0) continue;
         // A tube of a wall with holes is stepped only with them: not here.
         const bool stepped = group.tubes.size() == 1 &&
                              step_instead(lower.level, l, lower.base, upper.level, u, upper.base, first, slab.mesh);
+        tiled.resize(first);
+        tiled.resize(slab.mesh.triangles.size(), !stepped);
         report.warnings.push_back(fold_warning(lower.level.z, upper.level.z, fold, stepped));
       }
       // The shelf of a tube is at least the change of its area.
@@ -254,7 +436,7 @@ StoredSlab build_slab(const StoredLevel& lower, const StoredLevel& upper, const 
       const double side = std::max(lower_area, upper_area);
       if (side > 0 && shelf > options.plateau_fraction * side && std::sqrt(shelf) > 10 * spacing)
         report.warnings.push_back(plateau_warning(lower.level.z, upper.level.z, shelf));
-    } else {
+    } else if (group.kind != TransitionKind::kTube) {
       ++critical_groups;
       const std::size_t first_triangle = slab.mesh.triangles.size();
       // The surface the transition implies: checked, and repaired where the
@@ -318,8 +500,97 @@ StoredSlab build_slab(const StoredLevel& lower, const StoredLevel& upper, const 
                                    (report.ambiguous ? " including an n:m one" : "") +
                                    " between two levels: insert a level at z=" + number(z_mid)});
   }
+  tiled.resize(slab.mesh.triangles.size(), false);
   report.triangles = slab.mesh.triangles.size();
   return slab;
+}
+
+// What the slab reports before any cavity is filled through it.
+StoredSlab built(StoredSlab slab) {
+  slab.built_warnings = slab.report.warnings.size();
+  slab.built_euler_change = slab.euler_change;
+  return slab;
+}
+
+// The slab's triangles as a mesh of their own: the lower level's points,
+// the upper level's, then the slab's own vertices.
+TriangleMesh slab_soup(const StoredLevel& lower, const StoredLevel& upper, const SlabMesh& mesh) {
+  TriangleMesh soup;
+  soup.vertices.reserve(lower.vertex_count + upper.vertex_count + mesh.vertices.size());
+  for (const Point2& p : lower.vertices->points) soup.vertices.push_back({p.x, p.y, lower.level.z});
+  for (const Point2& p : upper.vertices->points) soup.vertices.push_back({p.x, p.y, upper.level.z});
+  soup.vertices.insert(soup.vertices.end(), mesh.vertices.begin(), mesh.vertices.end());
+  soup.triangles.reserve(mesh.triangles.size());
+  for (const auto& t : mesh.triangles) {
+    std::array<std::uint32_t, 3> resolved{};
+    for (std::size_t k = 0; k < 3; ++k) {
+      const VertexRef r = t[k];
+      const std::uint32_t base = tag_of(r) == k_lower_vertex ? 0
+                                 : tag_of(r) == k_upper_vertex ? lower.vertex_count
+                                                               : lower.vertex_count + upper.vertex_count;
+      resolved[k] = base + index_of(r);
+    }
+    soup.triangles.push_back(resolved);
+  }
+  return soup;
+}
+
+// Builds the slab; where triangles of its tubes cross (a tiling that folds
+// over itself, or over a neighbouring tube, in less than the tiling can
+// resolve: a narrow bay or spike of one level that the other has not), the
+// groups concerned are built again as steps, which never cross (the walls
+// are vertical at the contours, and the pieces of one level are disjoint).
+// Only the tiled triangles are tested (against everything in the slab):
+// steps cannot cross each other, and testing their coplanar shelves would
+// cost most of the time in exact arithmetic.
+// The slab is then checked again: stepping one group can uncover another
+// tube's crossing of it. A crossing that remains (a step with another
+// topology, or between steps of contours that touch) is reported.
+StoredSlab build_slab(const StoredLevel& lower, const StoredLevel& upper, const SkinOptions& options) {
+  const Correspondence correspondence = correspond(lower.level, upper.level);
+  const std::size_t groups = correspondence.groups.size();
+  Crossings crossings;
+  crossings.step.assign(groups, 0);
+  crossings.pairs.assign(groups, 0);
+  crossings.where.assign(groups, Point2{});
+  std::vector<std::size_t> group_first;
+  std::vector<bool> tiled;
+  for (;;) {
+    StoredSlab slab = build_slab_pass(lower, upper, options, correspondence, crossings, group_first, tiled);
+    if (std::find(tiled.begin(), tiled.end(), true) == tiled.end()) return built(std::move(slab));
+    const TriangleMesh soup = slab_soup(lower, upper, slab.mesh);
+    const auto pairs = intersecting_triangles(soup, tiled);
+    if (pairs.empty()) return built(std::move(slab));
+    auto group_of = [&](std::uint32_t t) {
+      return static_cast<std::size_t>(std::upper_bound(group_first.begin(), group_first.end(), std::size_t{t}) -
+                                      group_first.begin()) - 1;
+    };
+    // Tube groups with a crossing, not stepped yet: stepped from now on.
+    std::vector<char> fresh(groups, 0);
+    for (const auto& [a, b] : pairs)
+      for (std::uint32_t t : {a, b}) {
+        const std::size_t g = group_of(t);
+        if (correspondence.groups[g].kind != TransitionKind::kTube || crossings.step[g]) continue;
+        crossings.step[g] = fresh[g] = 1;
+        crossings.where[g] = {soup.vertices[soup.triangles[t][0]].x, soup.vertices[soup.triangles[t][0]].y};
+      }
+    const bool changed = std::find(fresh.begin(), fresh.end(), 1) != fresh.end();
+    for (const auto& [a, b] : pairs) {
+      const std::size_t ga = group_of(a), gb = group_of(b);
+      if (fresh[ga]) ++crossings.pairs[ga];
+      if (gb != ga && fresh[gb]) ++crossings.pairs[gb];
+    }
+    if (!changed) {
+      const Point3& p = soup.vertices[soup.triangles[pairs.front().first][0]];
+      slab.report.warnings.push_back(
+          {WarningKind::kNonSimpleSlab, lower.level.z, SuggestedAction::kInsertLevel, 0.5 * (lower.level.z + upper.level.z),
+           "slab " + number(lower.level.z) + ".." + number(upper.level.z) + ": " + std::to_string(pairs.size()) +
+               " pairs of triangles cross (the first near (" + number(p.x) + ", " + number(p.y) +
+               ")) and no step separates them: the surface intersects itself there; insert a level at z=" +
+               number(0.5 * (lower.level.z + upper.level.z))});
+      return built(std::move(slab));
+    }
+  }
 }
 
 Error make_error(ErrorCode code, const RawLevel& level, std::string message) {
@@ -339,7 +610,187 @@ struct Skin::Impl {
   std::shared_ptr<spdlog::logger> logger;
   std::map<double, StoredLevel> levels;
   std::map<double, StoredSlab> slabs;  ///< by lower z
+  std::vector<Cavity> cavities;        ///< filled
   bool finished = false;
+
+  // A filled cavity spans at most this many slabs and triangles: the search
+  // from a hole stops there (and the hole is left as it is).
+  static constexpr std::size_t k_cavity_slabs = 8;
+  static constexpr std::size_t k_cavity_triangles = 20000;
+
+  static std::size_t contour_of(const StoredLevel& level, std::uint32_t index) {
+    return static_cast<std::size_t>(std::upper_bound(level.base.begin(), level.base.end(), index) - level.base.begin()) - 1;
+  }
+
+  // The closed shell through the walls of hole `c` of the level at `z`,
+  // when it is a cavity to fill: made of hole walls and shelves only (no
+  // outer wall, no end level), facing inwards, spanning few slabs, with no
+  // other contour inside its box.
+  std::optional<Cavity> find_cavity(double z, std::size_t c) const {
+    const StoredLevel& start = levels.at(z);
+    if (start.level.forest.nodes[c].depth % 2 == 0) return std::nullopt;
+    // Start on a wall of c: in the slab above the level, else below.
+    double start_slab = z;
+    VertexRef tag = k_lower_vertex;
+    if (!slabs.count(z)) {
+      const auto it = levels.find(z);
+      if (it == levels.begin()) return std::nullopt;
+      start_slab = std::prev(it)->first;
+      tag = k_upper_vertex;
+    }
+    const auto& start_edges = adjacency_of(slabs.at(start_slab)).contour_edge;
+    const auto first = start_edges.find(edge_key(tag | start.base[c], tag | (start.base[c] + 1)));
+    if (first == start_edges.end() || first->second == StoredSlab::Adjacency::k_bad) return std::nullopt;
+
+    Cavity cavity;
+    std::map<double, std::unordered_set<std::uint32_t>> seen;
+    std::vector<std::pair<double, std::uint32_t>> queue{{start_slab, first->second}};
+    seen[start_slab].insert(first->second);
+    std::size_t triangles = 0;
+    std::unordered_set<std::uint64_t> vertices;  // (level or slab, index), for V - E + F
+    std::map<double, int> ids;                   // levels and slabs by z: small numbers for the keys
+    auto id = [&](double key_z, int kind) {
+      const auto [it, inserted] = ids.try_emplace(key_z, static_cast<int>(ids.size()));
+      return (static_cast<std::uint64_t>(kind) << 62) | (static_cast<std::uint64_t>(it->second) << 32);
+    };
+    const Point2 origin = start.vertices->points[start.base[c]];
+    double volume = 0, x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300, z_lo = 1e300, z_hi = -1e300;
+    while (!queue.empty()) {
+      const auto [slab_z, t] = queue.back();
+      queue.pop_back();
+      const StoredSlab& slab = slabs.at(slab_z);
+      const double upper_z = slab.report.upper_z;
+      const StoredLevel& lower = levels.at(slab_z);
+      const StoredLevel& upper = levels.at(upper_z);
+      const auto& tri = slab.shared->triangles[t];
+      std::array<Point3, 3> corner{};
+      for (std::size_t k = 0; k < 3; ++k) {
+        const VertexRef r = tri[k];
+        const std::uint32_t i = index_of(r);
+        if (tag_of(r) == k_own_vertex) {
+          corner[k] = slab.shared->vertices[i];
+          vertices.insert(id(slab_z, 2) | i);
+          continue;
+        }
+        const StoredLevel& level = tag_of(r) == k_lower_vertex ? lower : upper;
+        const std::size_t contour = contour_of(level, i);
+        if (level.level.forest.nodes[contour].depth % 2 == 0) return std::nullopt;  // an outer wall: not a void's shell
+        cavity.contours.insert({level.level.z, contour});
+        const Point2& p = level.vertices->points[i];
+        corner[k] = {p.x, p.y, level.level.z};
+        vertices.insert(id(level.level.z, 1) | i);
+        z_lo = std::min(z_lo, level.level.z), z_hi = std::max(z_hi, level.level.z);
+      }
+      for (const Point3& p : corner) x0 = std::min(x0, p.x), y0 = std::min(y0, p.y), x1 = std::max(x1, p.x), y1 = std::max(y1, p.y);
+      const double ax = corner[0].x - origin.x, ay = corner[0].y - origin.y, az = corner[0].z - z;
+      const double bx = corner[1].x - origin.x, by = corner[1].y - origin.y, bz = corner[1].z - z;
+      const double cx = corner[2].x - origin.x, cy = corner[2].y - origin.y, cz = corner[2].z - z;
+      volume += (ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx)) / 6.0;
+      cavity.triangles[slab_z].push_back(t);
+      if (++triangles > k_cavity_triangles || cavity.triangles.size() > k_cavity_slabs) return std::nullopt;
+      const StoredSlab::Adjacency& adjacency = adjacency_of(slab);
+      for (std::size_t k = 0; k < 3; ++k) {
+        const VertexRef a = tri[k], b = tri[(k + 1) % 3];
+        std::uint32_t next = adjacency.across[t][k];
+        double next_slab = slab_z;
+        if (next == StoredSlab::Adjacency::k_bad) return std::nullopt;  // not a manifold edge: leave it
+        if (next == StoredSlab::Adjacency::k_none) {
+          // A contour edge: the other side is in the neighbouring slab; none
+          // at an end level (its cap: the shell is open there).
+          VertexRef flipped = k_lower_vertex;
+          if (tag_of(a) == k_lower_vertex) {
+            const auto it = levels.find(slab_z);
+            if (it == levels.begin()) return std::nullopt;
+            next_slab = std::prev(it)->first;
+            flipped = k_upper_vertex;
+          } else {
+            if (!slabs.count(upper_z)) return std::nullopt;
+            next_slab = upper_z;
+          }
+          const auto& edges = adjacency_of(slabs.at(next_slab)).contour_edge;
+          const auto it = edges.find(edge_key(flipped | index_of(a), flipped | index_of(b)));
+          if (it == edges.end() || it->second == StoredSlab::Adjacency::k_bad) return std::nullopt;
+          next = it->second;
+        }
+        if (seen[next_slab].insert(next).second) queue.push_back({next_slab, next});
+      }
+    }
+    if (!(volume < 0)) return std::nullopt;
+    // Nothing else inside: no other contour of its levels within its box.
+    for (auto it = levels.lower_bound(z_lo); it != levels.end() && it->first <= z_hi; ++it)
+      for (std::size_t k = 0; k < it->second.level.contours.size(); ++k) {
+        if (cavity.contours.count({it->first, k})) continue;
+        if (BoundingBox{x0, y0, x1, y1}.contains(bounding_box(it->second.level.contours[k].points))) return std::nullopt;
+      }
+    for (auto& [slab_z, list] : cavity.triangles) std::sort(list.begin(), list.end());
+    // Closed: every edge on two triangles, E = 3F / 2.
+    const long euler = static_cast<long>(vertices.size()) - static_cast<long>(triangles) / 2;
+    cavity.euler = euler;
+    cavity.warned_slab = cavity.triangles.rbegin()->first;
+    const StoredSlab& warned = slabs.at(cavity.warned_slab);
+    const double z_mid = 0.5 * (warned.report.lower_z + warned.report.upper_z);
+    cavity.warning = {WarningKind::kNonSimpleSlab, warned.report.lower_z, SuggestedAction::kInsertLevel, z_mid,
+                      "slab " + number(warned.report.lower_z) + ".." + number(warned.report.upper_z) + ": a hole of " +
+                          (z_lo == z_hi ? "the level at z=" + number(z_lo)
+                                        : "the levels z=" + number(z_lo) + ".." + number(z_hi)) +
+                          " is closed above and below (a void of " + number(-volume) + " mm^3 near (" +
+                          number(0.5 * (x0 + x1)) + ", " + number(0.5 * (y0 + y1)) +
+                          ")); a probe cannot reach a void: the hole opens between the levels (a tunnel finer than " +
+                          "the spacing); filled; insert a level at z=" + number(z_mid)};
+    return cavity;
+  }
+
+  // After the slabs at `built` (lower z) were built: the cavities through
+  // them are found again, from the holes of `around` (levels) and of the
+  // cavities they replace; the slabs concerned get their triangles left
+  // out, warnings and Euler change from the cavities through them.
+  void refresh_cavities(const std::vector<double>& built, const std::vector<double>& around) {
+    std::set<double> touched(built.begin(), built.end());
+    std::vector<std::pair<double, std::size_t>> candidates;
+    for (auto it = cavities.begin(); it != cavities.end();) {
+      const bool stale = std::any_of(built.begin(), built.end(), [&](double z) { return it->triangles.count(z) > 0; });
+      if (!stale) {
+        ++it;
+        continue;
+      }
+      for (const auto& [z, list] : it->triangles) touched.insert(z);
+      candidates.insert(candidates.end(), it->contours.begin(), it->contours.end());
+      it = cavities.erase(it);
+    }
+    for (double z : around) {
+      const auto it = levels.find(z);
+      if (it == levels.end()) continue;
+      for (std::size_t c = 0; c < it->second.level.contours.size(); ++c)
+        if (it->second.level.forest.nodes[c].depth % 2 == 1) candidates.push_back({z, c});
+    }
+    for (const auto& [z, c] : candidates) {
+      if (!levels.count(z)) continue;
+      const bool known = std::any_of(cavities.begin(), cavities.end(), [&](const Cavity& k) { return k.contours.count({z, c}) > 0; });
+      if (known) continue;
+      if (std::optional<Cavity> found = find_cavity(z, c)) {
+        for (const auto& [slab_z, list] : found->triangles) touched.insert(slab_z);
+        cavities.push_back(std::move(*found));
+      }
+    }
+    for (double z : touched) {
+      const auto it = slabs.find(z);
+      if (it == slabs.end()) continue;
+      StoredSlab& slab = it->second;
+      slab.report.warnings.resize(slab.built_warnings);
+      slab.euler_change = slab.built_euler_change;
+      std::vector<std::uint32_t> dropped;
+      for (const Cavity& cavity : cavities) {
+        if (const auto list = cavity.triangles.find(z); list != cavity.triangles.end())
+          dropped.insert(dropped.end(), list->second.begin(), list->second.end());
+        if (cavity.warned_slab == z) {
+          slab.report.warnings.push_back(cavity.warning);
+          slab.euler_change -= cavity.euler;  // a closed component left out
+        }
+      }
+      std::sort(dropped.begin(), dropped.end());
+      slab.dropped = dropped.empty() ? nullptr : std::make_shared<const std::vector<std::uint32_t>>(std::move(dropped));
+    }
+  }
 
   void log_slab(const StoredSlab& slab) const {
     if (!logger) return;
@@ -394,6 +845,13 @@ struct Skin::Impl {
     if (logger)
       logger->debug("level z={}: {} contours, {} points", z, stored.report.contours, stored.report.points);
     levels.emplace(z, std::move(stored));
+    std::vector<double> built, around{z};
+    if (has_below) built.push_back(std::prev(levels.find(z))->first), around.push_back(built.back());
+    if (has_above) built.push_back(z), around.push_back(std::next(levels.find(z))->first);
+    refresh_cavities(built, around);
+    for (double b : built)
+      for (std::size_t w = slabs.at(b).built_warnings; w < slabs.at(b).report.warnings.size(); ++w)
+        if (logger) logger->warn("{}", slabs.at(b).report.warnings[w].message);
     return {};
   }
 };
@@ -438,7 +896,7 @@ std::size_t SkinMeshSnapshot::vertex_count() const {
 
 std::size_t SkinMeshSnapshot::triangle_count() const {
   std::size_t n = 0;
-  for (const auto& slab : slabs) n += slab.mesh->triangles.size();
+  for (const auto& slab : slabs) n += slab.mesh->triangles.size() - (slab.dropped ? slab.dropped->size() : 0);
   for (const auto& cap : caps) n += cap.triangles.size();
   return n;
 }
@@ -457,7 +915,14 @@ TriangleMesh assemble_mesh(const SkinMeshSnapshot& snapshot) {
     const std::uint32_t lower = offset.at(slab.lower), upper = offset.at(slab.upper);
     const std::uint32_t own = static_cast<std::uint32_t>(mesh.vertices.size());
     mesh.vertices.insert(mesh.vertices.end(), slab.mesh->vertices.begin(), slab.mesh->vertices.end());
-    for (const auto& t : slab.mesh->triangles) {
+    const std::uint32_t* skip = slab.dropped ? slab.dropped->data() : nullptr;
+    const std::uint32_t* skip_end = slab.dropped ? skip + slab.dropped->size() : nullptr;
+    for (std::uint32_t index = 0; index < slab.mesh->triangles.size(); ++index) {
+      if (skip != skip_end && *skip == index) {  // a filled cavity's
+        ++skip;
+        continue;
+      }
+      const auto& t = slab.mesh->triangles[index];
       std::array<std::uint32_t, 3> resolved{};
       for (int k = 0; k < 3; ++k) {
         const VertexRef r = t[static_cast<std::size_t>(k)];
@@ -490,7 +955,7 @@ SkinMeshSnapshot Skin::mesh_snapshot() const {
   };
   snapshot.slabs.reserve(impl_->slabs.size());
   for (const auto& [z, slab] : impl_->slabs)
-    snapshot.slabs.push_back({index(slab.report.lower_z), index(slab.report.upper_z), slab.shared});
+    snapshot.slabs.push_back({index(slab.report.lower_z), index(slab.report.upper_z), slab.shared, slab.dropped});
   if (impl_->finished && impl_->levels.size() >= 2) {
     // Flat caps on the two end levels, facing down at the bottom and up at the top.
     auto cap = [&](const StoredLevel& level, bool facing_up) {

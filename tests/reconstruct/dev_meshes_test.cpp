@@ -51,9 +51,6 @@ constexpr OpenGap k_open_gaps[] = {
     // the branch step separates extra overlaps (it was 3: handles in slabs 7
     // and 21).
     {"rotor_small", 30, "hausdorff", "H = 2.0 h, unseen by the contours 1.9 h"},
-    // Release build, 2026-12-14 (the 4 listed before was stale; no tube of
-    // femur folds, so stepping changed nothing here).
-    {"femur", 120, "surface", "31 self-intersections, not outward"},
 };
 
 const OpenGap* open_gap(const Case& c, std::string_view check) {
