@@ -6,10 +6,12 @@
 #include <cstdio>
 #include <exception>
 #include <iterator>
+#include <limits>
 #include <map>
 #include <numeric>
 #include <optional>
 #include <set>
+#include <span>
 #include <string>
 #include <tuple>
 #include <unordered_map>
@@ -535,6 +537,87 @@ TriangleMesh slab_soup(const StoredLevel& lower, const StoredLevel& upper, const
   return soup;
 }
 
+// Whether a slab that is one tube's tiling cannot cross itself, shown
+// without testing pairs: every triangle has an edge on one level and its
+// apex on the other, and at each height between them the triangles' section
+// is a closed polygon whose vertices move straight from the lower contour to
+// the upper one. When a centre c lies strictly on the same side of every
+// triangle's base edge and of the parallel to it through the apex, every
+// edge of every such polygon turns the same way around c, so each polygon
+// is star-shaped around c and simple: no two triangles meet between the
+// levels (and the contours themselves are simple). The centre tried is the
+// lower contour's centroid; most sections of a part are star-shaped about
+// it, and anything else gets the full test.
+bool tube_cannot_cross(const TriangleMesh& soup, std::size_t first, std::size_t end, const Point2& c) {
+  if (first >= end) return false;
+  const auto tube = std::span(soup.triangles).subspan(first, end - first);
+  double z_lower = soup.vertices[tube[0][0]].z;
+  for (const auto& t : tube)
+    for (std::uint32_t v : t) z_lower = std::min(z_lower, soup.vertices[v].z);
+  int sign = 0;
+  for (const auto& t : tube) {
+    // The base: the two vertices at one height, in the triangle's order.
+    int apex = -1;
+    for (int k = 0; k < 3; ++k)
+      if (soup.vertices[t[(k + 1) % 3]].z == soup.vertices[t[(k + 2) % 3]].z &&
+          soup.vertices[t[k]].z != soup.vertices[t[(k + 1) % 3]].z)
+        apex = k;
+    if (apex < 0) return false;
+    const Point3& p = soup.vertices[t[(apex + 1) % 3]];
+    const Point3& q = soup.vertices[t[(apex + 2) % 3]];
+    const Point3& r = soup.vertices[t[apex]];
+    const double ex = q.x - p.x, ey = q.y - p.y;
+    const double base = ex * (c.y - p.y) - ey * (c.x - p.x);  // c left of p->q: > 0
+    const double through_apex = ex * (c.y - r.y) - ey * (c.x - r.x);
+    // A margin well above the rounding of these products.
+    const double margin = 1e-9 * (std::abs(ex) + std::abs(ey)) *
+                          (std::abs(c.x - p.x) + std::abs(c.y - p.y) + std::abs(c.x - r.x) + std::abs(c.y - r.y) + 1);
+    // An outward triangle runs along its base edge on the lower level the
+    // way the contour turns, and against it on the upper level.
+    const int way = p.z == z_lower ? 1 : -1;
+    const int s1 = way * (base > margin ? 1 : base < -margin ? -1 : 0);
+    const int s2 = way * (through_apex > margin ? 1 : through_apex < -margin ? -1 : 0);
+    if (s1 == 0 || s2 != s1 || (sign != 0 && s1 != sign)) return false;
+    sign = s1;
+  }
+  return sign != 0;
+}
+
+// The tiled triangles that need the pairwise test: those of every group
+// but a lone tube that cannot cross itself (tube_cannot_cross) and whose
+// box, in plan, meets no other group's (so nothing else can cross it).
+std::vector<bool> suspects(const TriangleMesh& soup, const StoredLevel& lower, const Correspondence& correspondence,
+                           const std::vector<std::size_t>& group_first, std::vector<bool> tiled) {
+  const std::size_t groups = group_first.size();
+  auto end_of = [&](std::size_t g) { return g + 1 < groups ? group_first[g + 1] : soup.triangles.size(); };
+  struct Box {
+    double x0 = std::numeric_limits<double>::infinity(), y0 = x0, x1 = -x0, y1 = -x0;
+    bool meets(const Box& o) const { return x0 <= o.x1 && o.x0 <= x1 && y0 <= o.y1 && o.y0 <= y1; }
+  };
+  std::vector<Box> boxes(groups);
+  for (std::size_t g = 0; g < groups; ++g)
+    for (std::size_t t = group_first[g]; t < end_of(g); ++t)
+      for (std::uint32_t v : soup.triangles[t]) {
+        const Point3& p = soup.vertices[v];
+        boxes[g].x0 = std::min(boxes[g].x0, p.x), boxes[g].x1 = std::max(boxes[g].x1, p.x);
+        boxes[g].y0 = std::min(boxes[g].y0, p.y), boxes[g].y1 = std::max(boxes[g].y1, p.y);
+      }
+  for (std::size_t g = 0; g < groups; ++g) {
+    const auto& group = correspondence.groups[g];
+    const std::size_t first = group_first[g], end = end_of(g);
+    if (group.kind != TransitionKind::kTube || group.tubes.size() != 1 || first == end) continue;
+    if (!std::all_of(tiled.begin() + static_cast<std::ptrdiff_t>(first), tiled.begin() + static_cast<std::ptrdiff_t>(end),
+                     [](bool b) { return b; }))
+      continue;
+    bool alone = true;
+    for (std::size_t o = 0; o < groups && alone; ++o) alone = o == g || group_first[o] == end_of(o) || !boxes[g].meets(boxes[o]);
+    if (!alone) continue;
+    if (tube_cannot_cross(soup, first, end, centroid(lower.level.contours[group.tubes[0].first].points)))
+      std::fill(tiled.begin() + static_cast<std::ptrdiff_t>(first), tiled.begin() + static_cast<std::ptrdiff_t>(end), false);
+  }
+  return tiled;
+}
+
 // Builds the slab; where triangles of its tubes cross (a tiling that folds
 // over itself, or over a neighbouring tube, in less than the tiling can
 // resolve: a narrow bay or spike of one level that the other has not), the
@@ -559,7 +642,9 @@ StoredSlab build_slab(const StoredLevel& lower, const StoredLevel& upper, const 
     StoredSlab slab = build_slab_pass(lower, upper, options, correspondence, crossings, group_first, tiled);
     if (std::find(tiled.begin(), tiled.end(), true) == tiled.end()) return built(std::move(slab));
     const TriangleMesh soup = slab_soup(lower, upper, slab.mesh);
-    const auto pairs = intersecting_triangles(soup, tiled);
+    const std::vector<bool> suspect = suspects(soup, lower, correspondence, group_first, tiled);
+    if (std::find(suspect.begin(), suspect.end(), true) == suspect.end()) return built(std::move(slab));
+    const auto pairs = intersecting_triangles(soup, suspect);
     if (pairs.empty()) return built(std::move(slab));
     auto group_of = [&](std::uint32_t t) {
       return static_cast<std::size_t>(std::upper_bound(group_first.begin(), group_first.end(), std::size_t{t}) -
