@@ -65,11 +65,13 @@ if(LAMINA_TESTS)
   # case per path and part so that ctest -j runs them side by side and a
   # known gap of one part skips that case only. Adding a path: e2e_lib.sh
   # (e2e_path) and a line here. Every path scans every part but for Modbus
-  # RTU, which skips handle and knot1: at the pty's serial pace knot1 took
-  # 227 s of wall time in a release build (TCP: the same driver and map).
+  # RTU, which skips knot1: at the pty's serial pace it took 227 s of wall
+  # time in a release build on a loaded machine (it passed; TCP runs the
+  # same driver and map).
   foreach(scan IN ITEMS sim:sphere sim:torus sim:handle sim:knot1 grbl:sphere grbl:torus grbl:handle grbl:knot1
                         modbus-tcp:sphere modbus-tcp:torus modbus-tcp:handle modbus-tcp:knot1
-                        modbus-rtu:sphere modbus-rtu:torus arm:sphere arm:torus arm:handle arm:knot1)
+                        modbus-rtu:sphere modbus-rtu:torus modbus-rtu:handle
+                        arm:sphere arm:torus arm:handle arm:knot1)
     string(REPLACE ":" ";" parts ${scan})
     list(GET parts 0 path)
     list(GET parts 1 part)
