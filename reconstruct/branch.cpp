@@ -53,19 +53,6 @@ std::uint64_t edge_key(std::uint32_t a, std::uint32_t b) {
   return (static_cast<std::uint64_t>(a) << 32) | b;
 }
 
-// V - E + F of the triangles from `first` on.
-long euler_characteristic(const SlabMesh& mesh, std::size_t first_triangle) {
-  std::unordered_set<VertexRef> vertices;
-  std::unordered_set<std::uint64_t> edges;
-  for (std::size_t t = first_triangle; t < mesh.triangles.size(); ++t)
-    for (std::size_t k = 0; k < 3; ++k) {
-      vertices.insert(mesh.triangles[t][k]);
-      edges.insert(edge_key(mesh.triangles[t][k], mesh.triangles[t][(k + 1) % 3]));
-    }
-  return static_cast<long>(vertices.size()) - static_cast<long>(edges.size()) +
-         static_cast<long>(mesh.triangles.size() - first_triangle);
-}
-
 // Whether the triangles from `first` on are an oriented manifold around
 // every own vertex: each of its edges on two triangles, once in each
 // direction, and its triangles one fan (no two sheets touching at a point).
@@ -343,6 +330,19 @@ bool emit_step(const Step& s, const Gap* gap, SlabMesh& out) {
 }
 
 }  // namespace
+
+long euler_characteristic(const SlabMesh& mesh, std::size_t first_triangle) {
+  std::unordered_set<VertexRef> vertices;
+  std::unordered_set<std::uint64_t> edges;
+  for (std::size_t t = first_triangle; t < mesh.triangles.size(); ++t)
+    for (std::size_t k = 0; k < 3; ++k) {
+      vertices.insert(mesh.triangles[t][k]);
+      edges.insert(edge_key(mesh.triangles[t][k], mesh.triangles[t][(k + 1) % 3]));
+    }
+  return static_cast<long>(vertices.size()) - static_cast<long>(edges.size()) +
+         static_cast<long>(mesh.triangles.size() - first_triangle);
+}
+
 
 BranchResult build_branch(const Level& lower, const std::vector<std::size_t>& lower_contours,
                           const std::vector<std::uint32_t>& lower_base, const Level& upper,

@@ -64,6 +64,9 @@ struct BranchOptions {
   double gap_fraction = 0.25;  ///< height of a separating gap, of the spacing
 };
 
+/// V - E + F of out's triangles from `first_triangle` on (an annulus: 0).
+long euler_characteristic(const SlabMesh& out, std::size_t first_triangle);
+
 /// Appends the group's triangles to `out`. `lower_base[c]` / `upper_base[c]`
 /// is the first vertex index of contour c in its level.
 BranchResult build_branch(const Level& lower, const std::vector<std::size_t>& lower_contours,

@@ -265,21 +265,6 @@ bool annuli_of(const SlabMesh& mesh, std::size_t first_triangle, const std::vect
   return std::all_of(euler.begin(), euler.end(), [](const auto& e) { return e.second == 0; });
 }
 
-// V - E + F of the triangles from `first` on (an annulus: 0).
-long euler_characteristic(const SlabMesh& mesh, std::size_t first_triangle) {
-  std::unordered_set<VertexRef> vertices;
-  std::unordered_set<std::uint64_t> edges;
-  for (std::size_t t = first_triangle; t < mesh.triangles.size(); ++t)
-    for (int k = 0; k < 3; ++k) {
-      VertexRef a = mesh.triangles[t][static_cast<std::size_t>(k)], b = mesh.triangles[t][static_cast<std::size_t>((k + 1) % 3)];
-      vertices.insert(a);
-      if (a > b) std::swap(a, b);
-      edges.insert((static_cast<std::uint64_t>(a) << 32) | b);
-    }
-  return static_cast<long>(vertices.size()) - static_cast<long>(edges.size()) +
-         static_cast<long>(mesh.triangles.size() - first_triangle);
-}
-
 double signed_material(const Level& level, const std::vector<std::size_t>& contours) {
   double area = 0;
   for (std::size_t c : contours) {
