@@ -287,11 +287,20 @@ bool ScanSession::checkpoint() {
   return !abort_requested_;
 }
 
-bool ScanSession::fault(Run& run, const drivers::Error& error) {
+bool ScanSession::fault(Run& run, const drivers::Error& raised) {
   {
     std::lock_guard lock(mutex_);
     if (abort_requested_) return false;
-    if (pause_requested_ && error.code == drivers::DeviceError::stopped) return true;  // machine/stop: re-probe
+    if (pause_requested_ && raised.code == drivers::DeviceError::stopped) return true;  // machine/stop: re-probe
+  }
+  drivers::Error error = raised;
+  if (error.code == drivers::DeviceError::not_open) {
+    auto opened = drivers::wait<void>([&](auto handler) { parts_.device->open(handler); });
+    if (opened) {
+      if (parts_.log) parts_.log->info("machine: {}", parts_.device->info().name);
+      return true;
+    }
+    error = opened.error();
   }
   (void)run.journal->append(journal::Fault{error.code.value(), error.message});
   (void)run.journal->sync();

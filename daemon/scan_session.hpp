@@ -127,6 +127,10 @@ private:
   /// its journal began with); the walker and the assembler are re-made.
   void adopt_settings(const Config& config);
   bool checkpoint();
+  /// A device error: journal it, set state `fault` with its reason, wait
+  /// for the operator's resume (true: retry the operation) or abort (false).
+  /// A device that is not open (it did not open at start-up) is opened
+  /// first; the fault's reason is then why it will not open.
   bool fault(Run& run, const drivers::Error& error);
   void set_state(protocol::ScanState state, const std::string& reason = {});
 

@@ -2,6 +2,9 @@
 
 #include <modbus/modbus.h>
 
+#include <sys/socket.h>
+
+#include <array>
 #include <atomic>
 #include <cerrno>
 #include <cmath>
@@ -169,6 +172,32 @@ struct ModbusDevice::Impl : std::enable_shared_from_this<ModbusDevice::Impl> {
     connected_ = false;
   }
 
+  /// Throw away what the link holds after a timeout (a late reply may be on
+  /// its way) or a bad reply. On RTU, modbus_flush is one tcflush. On TCP it
+  /// reads until the socket is empty, which never happens when the peer
+  /// floods the line: read at most 64 KiB and, after a bad reply or if more
+  /// is waiting, reconnect, since a TCP stream out of step with its frames
+  /// cannot be trusted again.
+  void discard_pending(bool bad_reply) {
+    if (options_.link != ModbusLink::tcp) {
+      modbus_flush(ctx_);
+      return;
+    }
+    if (bad_reply) {
+      drop_link();
+      return;
+    }
+    const int fd = modbus_get_socket(ctx_);
+    std::array<char, 4096> buffer{};
+    for (int i = 0; i < 16; ++i) {
+      const ssize_t n = ::recv(fd, buffer.data(), buffer.size(), MSG_DONTWAIT);
+      if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) return;
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) break;
+    }
+    drop_link();
+  }
+
   /// One exchange `call(ctx)` (a libmodbus request), with timeouts, retries,
   /// backoff and reconnection. `stop_aware`: give up early on stop()/close().
   Result<void> exchange(const std::string& what, const std::function<int(modbus_t*)>& call, bool stop_aware = true,
@@ -200,17 +229,19 @@ struct ModbusDevice::Impl : std::enable_shared_from_this<ModbusDevice::Impl> {
                                                     std::to_string(options_.response_timeout.count()) + " ms (" +
                                                     std::to_string(attempt + 1) + " attempts); check cable, power and unit id");
         timed_out = true;
-        modbus_flush(ctx_);
+        discard_pending(false);
       } else if (is_garbage(err)) {
         if (timed_out) {
           last = make_error(DeviceError::timeout, where() + ": " + what + ": replies come later than " +
                                                       std::to_string(options_.response_timeout.count()) +
                                                       " ms (a late answer to an earlier request arrived); check the link load");
         } else {
-          last = make_error(DeviceError::protocol, where() + ": " + what + ": bad reply: " + modbus_strerror(err) +
-                                                       "; check baud rate, parity and unit id");
+          last = make_error(DeviceError::protocol,
+                            where() + ": " + what + ": bad reply: " + modbus_strerror(err) +
+                                (options_.link == ModbusLink::tcp ? "; check host, port and unit id (is it a Modbus TCP server?)"
+                                                                  : "; check baud rate, parity and unit id"));
         }
-        modbus_flush(ctx_);
+        discard_pending(true);
       } else {
         last = make_error(DeviceError::disconnected, where() + ": " + what + ": link lost: " + modbus_strerror(err));
         drop_link();

@@ -27,6 +27,7 @@
 #include "protocol/event_hub.hpp"
 #include "reconstruct/mesh_check.hpp"
 #include "sim/arm_emulator.hpp"
+#include "sim/grbl_emulator.hpp"
 #include "sim/part.hpp"
 
 namespace lamina::daemon {
@@ -96,10 +97,12 @@ protected:
   void build(double time_scale = 0, const std::string& strategy = "radial") {
     build_from(config_text(dir_ / "state", time_scale, strategy));
   }
-  void build_from(const std::string& text) {
+  /// `open`: open the device as laminad does at start-up (false: leave it
+  /// closed, as when it failed to open).
+  void build_from(const std::string& text, bool open = true) {
     config_ = parse_config(text, dir_ / "lamina.toml");
     device_ = make_device(config_, io_.get_executor(), nullptr);
-    ASSERT_TRUE(drivers::wait<void>([&](auto h) { device_->open(h); }).ok());
+    if (open) ASSERT_TRUE(drivers::wait<void>([&](auto h) { device_->open(h); }).ok());
     record_ = std::make_shared<ScanRecord>(hub_);
     session_ = std::make_unique<ScanSession>(
         config_, ScanSessionParts{device_, make_walker_factory(config_), make_level_assembler(config_), record_, nullptr});
@@ -516,6 +519,53 @@ TEST_F(ScanSessionTest, AnArmDropoutIsAFaultAndTheScanGoesOnWhenTheOperatorResum
   EXPECT_TRUE(check.closed);
   EXPECT_TRUE(check.manifold);
   EXPECT_EQ(check.self_intersections, 0u);
+}
+
+/// lamina-sim's GRBL table on a pty, in this process, probing sphere:20.
+class GrblTable {
+public:
+  explicit GrblTable(const std::filesystem::path& link) {
+    sim::PartOptions part;
+    part.place = sim::Vec3{150, 150, 0};
+    machine_ = std::make_unique<sim::Machine>(sim::Part::load("sphere:20", part), sim::MachineOptions{});
+    options_.pty_link = link.string();
+    options_.time_scale = 1000;
+    std::promise<void> ready;
+    auto up = ready.get_future();
+    options_.on_ready = [&ready](const std::string&) { ready.set_value(); };
+    thread_ = std::thread([this] { (void)sim::run_grbl_emulator(*machine_, options_, nullptr, stop_); });
+    if (up.wait_for(std::chrono::seconds(30)) != std::future_status::ready) ADD_FAILURE() << "the GRBL emulator did not come up";
+  }
+  ~GrblTable() {
+    stop_ = true;
+    thread_.join();
+  }
+
+private:
+  std::unique_ptr<sim::Machine> machine_;
+  sim::GrblEmulatorOptions options_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+TEST_F(ScanSessionTest, AMachineThatDidNotOpenIsAFaultThatSaysWhyAndResumeOpensIt) {
+  const auto link = dir_ / "grbl";
+  build_from(scan_config_text(dir_ / "state", "driver = \"grbl\"\n[machine.serial]\ndevice = \"" + link.string() + "\"\n",
+                              "radial", 3.0, ""),
+             /*open=*/false);
+  ASSERT_TRUE(session_->start(std::nullopt).ok());
+  ASSERT_EQ(wait_for({ScanState::fault, ScanState::done}), ScanState::fault);
+  // Why it will not open, naming the link: not "open the device first".
+  const auto faulted = record_->status();
+  EXPECT_NE(faulted.fault_reason.find(link.string()), std::string::npos) << faulted.fault_reason;
+  EXPECT_EQ(faulted.fault_reason.find("open the device first"), std::string::npos) << faulted.fault_reason;
+  // The operator plugs the table in and resumes: the scan opens it and runs.
+  GrblTable table(link);
+  ASSERT_TRUE(session_->resume().ok());
+  ASSERT_EQ(wait_for({ScanState::done}), ScanState::done)
+      << record_->status().fault_reason << ::testing::PrintToString(record_->status().warnings);
+  EXPECT_EQ(record_->status().levels_done, 10);
+  expect_closed_skin(0);
 }
 
 TEST_F(ScanSessionTest, RefusesAPlanOutsideTheEnvelope) {

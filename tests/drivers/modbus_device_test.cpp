@@ -3,8 +3,11 @@
 // Every wait is bounded: a handler that never runs fails the test instead of
 // hanging it.
 
+#include <netinet/in.h>
+#include <poll.h>
 #include <signal.h>
 #include <spawn.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -13,6 +16,7 @@
 #include <boost/asio/executor_work_guard.hpp>
 #include <boost/asio/io_context.hpp>
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -283,6 +287,81 @@ TEST(ModbusDevice, OpenWithNoServerFailsInBoundedTime) {
   ASSERT_FALSE(r);
   EXPECT_EQ(r.error().code, drivers::make_error_code(DeviceError::disconnected)) << r.error().message;
   EXPECT_LT(Clock::now() - t0, 2s);
+}
+
+/// Not a Modbus server: something on the port that answers every connection
+/// with "garbage\n" as fast as the socket takes it, for at most `flood` per
+/// connection (`socat TCP-LISTEN:P,fork SYSTEM:'yes garbage'` in e2e_faults).
+class FloodServer {
+public:
+  explicit FloodServer(std::chrono::milliseconds flood) : flood_(flood) {
+    fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    socklen_t len = sizeof a;
+    if (fd_ < 0 || ::bind(fd_, reinterpret_cast<sockaddr*>(&a), len) != 0 || ::listen(fd_, 8) != 0 ||
+        ::getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &len) != 0) {
+      ADD_FAILURE() << "flood server: cannot listen";
+      return;
+    }
+    port_ = ntohs(a.sin_port);
+    accept_thread_ = std::thread([this] { accept_loop(); });
+  }
+  ~FloodServer() {
+    stop_ = true;
+    if (accept_thread_.joinable()) accept_thread_.join();
+    for (auto& t : floods_) t.join();
+    if (fd_ >= 0) ::close(fd_);
+  }
+  int port() const { return port_; }
+  int connections() const { return connections_; }
+
+private:
+  void accept_loop() {
+    while (!stop_) {
+      pollfd p{fd_, POLLIN, 0};
+      if (::poll(&p, 1, 20) <= 0) continue;
+      const int c = ::accept(fd_, nullptr, nullptr);
+      if (c < 0) continue;
+      ++connections_;
+      floods_.emplace_back([this, c] {
+        std::string chunk;
+        while (chunk.size() < 65536) chunk += "garbage\n";
+        const auto until = Clock::now() + flood_;
+        while (!stop_ && Clock::now() < until) {
+          if (::send(c, chunk.data(), chunk.size(), MSG_NOSIGNAL) < 0) break;
+        }
+        ::close(c);
+      });
+    }
+  }
+  std::chrono::milliseconds flood_;
+  int fd_ = -1;
+  int port_ = 0;
+  std::atomic<bool> stop_{false};
+  std::atomic<int> connections_{0};
+  std::thread accept_thread_;
+  std::vector<std::thread> floods_;
+};
+
+TEST(ModbusDevice, APeerThatFloodsGarbageFailsOpenInBoundedTime) {
+  // modbus_flush on TCP reads until the socket is empty: behind a peer that
+  // never stops talking it never returned, and laminad hung in open.
+  FloodServer peer(8000ms);
+  auto d = tcp_device();
+  d.host = "127.0.0.1";
+  d.port = peer.port();
+  Rig rig(d);
+  const auto t0 = Clock::now();
+  auto r = rig.open();
+  const auto took = Clock::now() - t0;
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error().code, drivers::make_error_code(DeviceError::protocol)) << r.error().message;
+  EXPECT_NE(r.error().message.find("127.0.0.1:" + std::to_string(peer.port())), std::string::npos) << r.error().message;
+  // 4 attempts, backoff 10+20+40 ms: well under a second of work.
+  EXPECT_LT(took, 3s);
+  EXPECT_GE(peer.connections(), 2) << "a bad reply on TCP reconnects";
 }
 
 // ----- device-side refusals ------------------------------------------------------
