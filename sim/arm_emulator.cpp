@@ -428,6 +428,7 @@ private:
       sample(rest_, 0);
       return;
     }
+    machine_.spend_time(dt_s);  // the operator's time, from the first level to the last
     Level& level = levels_[level_];
     if (path_ == 0 && s_ == 0 && !level_announced_) {
       level_announced_ = true;

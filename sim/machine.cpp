@@ -230,6 +230,10 @@ const MachineOptions& Machine::options() const noexcept { return impl_->options;
 Vec3 Machine::position() const noexcept { return impl_->position; }
 bool Machine::homed() const noexcept { return impl_->homed; }
 double Machine::machine_time_s() const noexcept { return impl_->time_s; }
+
+void Machine::spend_time(double seconds) noexcept {
+  if (seconds > 0) impl_->time_s += seconds;
+}
 const std::shared_ptr<const Part>& Machine::part() const noexcept { return impl_->part; }
 
 double Machine::move_time_s(double length_mm, double feed_mm_per_min) const noexcept {

@@ -72,6 +72,8 @@ public:
   Vec3 position() const noexcept;
   bool homed() const noexcept;
   double machine_time_s() const noexcept;  ///< total machine time spent so far
+  /// Count time spent outside motions: an arm's operator tracing by hand.
+  void spend_time(double seconds) noexcept;
 
   /// Homing cycle: ends at options().home_position.
   drivers::Result<Motion> home();

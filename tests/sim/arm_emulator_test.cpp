@@ -142,6 +142,9 @@ TEST(ArmEmulator, TheOperatorTracesEachLevelWithTheBallOnTheSurface) {
   // Circumferences at the ball's height: 2 pi sqrt(26^2 - dz^2) for dz 15, 0, 15, every 2 mm.
   const double expected = (2 * 2 * M_PI * std::sqrt(26.0 * 26 - 15 * 15) + 2 * M_PI * 26) / 2.0;
   EXPECT_NEAR(take_points, expected, 8);
+  // The operator's time is the machine time: the ball's path (2 mm per
+  // take-point) at the hand's 100 mm/s.
+  EXPECT_NEAR(machine->machine_time_s(), 2 * expected / o.hand_speed_mm_per_s, 0.1);
 }
 
 TEST(ArmEmulator, WithoutJitterEveryTracedBallTouchesThePartExactly) {
