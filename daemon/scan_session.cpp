@@ -19,6 +19,7 @@
 #include "daemon/scan_settings.hpp"
 #include "drivers/sync.hpp"
 #include "reconstruct/skin.hpp"
+#include "sim/sim_device.hpp"
 
 namespace lamina::daemon {
 
@@ -87,6 +88,7 @@ struct ScanSession::Run {
   std::map<double, DoneLevel> done;      ///< levels in the skin, by z
   std::uint32_t next_refined_id = 0;
   std::chrono::steady_clock::time_point started = std::chrono::steady_clock::now();
+  std::optional<double> sim_started_s;   ///< the in-process machine's clock when the run (re)started
   std::unique_ptr<TraceStream> trace;    ///< arms: the operator's traces
   std::unique_ptr<StylusMotion> motion;  ///< tables: where the stylus may go
 };
@@ -707,7 +709,29 @@ std::optional<std::string> ScanSession::resume_from_journal() {
   return std::nullopt;
 }
 
+namespace {
+
+/// The in-process machine's own clock, s: it runs `sim.time_scale` times
+/// faster than real time, or does not wait at all.
+std::optional<double> sim_clock_s(const std::shared_ptr<drivers::Device>& device) {
+  auto sim = std::dynamic_pointer_cast<sim::SimDevice>(device);
+  if (!sim) return std::nullopt;
+  auto t = drivers::wait<double>([&](auto handler) { sim->machine_time(handler); });
+  if (!t) return std::nullopt;
+  return *t;
+}
+
+}  // namespace
+
+double ScanSession::machine_elapsed_s(const Run& run) const {
+  if (run.sim_started_s) {
+    if (auto now = sim_clock_s(parts_.device)) return *now - *run.sim_started_s;
+  }
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - run.started).count();
+}
+
 void ScanSession::run_scan(Run& run) {
+  run.sim_started_s = sim_clock_s(parts_.device);
   auto& log = parts_.log;
   bool planned_abort = false;  // aborted before the first level
   if (config_.machine.home_on_start && config_.machine.kind != drivers::MachineKind::arm) {
@@ -804,7 +828,7 @@ void ScanSession::run_scan(Run& run) {
     if (!added) continue;
     if (previous && !refine(*previous, z, 0)) break;
     previous = z;
-    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - run.started).count();
+    const double elapsed = machine_elapsed_s(run);
     parts_.record->set_machine_time(elapsed, elapsed / static_cast<double>(i + 1) * static_cast<double>(run.planned.size() - i - 1));
   }
 
@@ -834,8 +858,7 @@ void ScanSession::run_scan(Run& run) {
     set_state(ScanState::fault, reason);
     return;
   }
-  parts_.record->set_machine_time(
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - run.started).count(), 0.0);
+  parts_.record->set_machine_time(machine_elapsed_s(run), 0.0);
   parts_.record->skin_finished(run.skin);
   // Done before the results are written, so report.json says so; the
   // journal's ScanEnd comes after them (a kill in between redoes the finish).

@@ -132,6 +132,9 @@ private:
   /// A device that is not open (it did not open at start-up) is opened
   /// first; the fault's reason is then why it will not open.
   bool fault(Run& run, const drivers::Error& error);
+  /// Machine time since the run (re)started: the in-process machine's own
+  /// clock, else wall time (a real machine's, or an arm operator's).
+  double machine_elapsed_s(const Run& run) const;
   void set_state(protocol::ScanState state, const std::string& reason = {});
 
   Config config_;

@@ -29,6 +29,7 @@
 #include "sim/arm_emulator.hpp"
 #include "sim/grbl_emulator.hpp"
 #include "sim/part.hpp"
+#include "sim/sim_device.hpp"
 
 namespace lamina::daemon {
 namespace {
@@ -190,7 +191,15 @@ TEST_P(ScanSessionStrategyTest, ScansASphereIntoAClosedGenusZeroSkin) {
   const auto probing = record_->report()["probing"];
   EXPECT_GE(probing["touches"].get<std::uint64_t>(), status.hits);
   EXPECT_GE(probing["probe_moves"].get<std::uint64_t>(), probing["touches"].get<std::uint64_t>());
-  EXPECT_GT(probing["elapsed_s"].get<double>(), 0.0);
+  // The in-process machine's own clock (time_scale 0: it does not wait),
+  // not the few seconds of wall time the scan took.
+  auto sim = std::dynamic_pointer_cast<sim::SimDevice>(device_);
+  ASSERT_TRUE(sim);
+  auto machine_s = drivers::wait<double>([&](auto h) { sim->machine_time(h); });
+  ASSERT_TRUE(machine_s);
+  EXPECT_GT(*machine_s, 60.0);
+  EXPECT_NEAR(probing["elapsed_s"].get<double>(), *machine_s, 1e-6 * *machine_s);
+  EXPECT_NEAR(status.extra["machine_time_s"].get<double>(), *machine_s, 1e-6 * *machine_s);
   auto mesh = record_->mesh();
   ASSERT_TRUE(mesh);
   const auto check = expect_closed_skin(0);
