@@ -103,7 +103,9 @@ protected:
   void build_from(const std::string& text, bool open = true) {
     config_ = parse_config(text, dir_ / "lamina.toml");
     device_ = make_device(config_, io_.get_executor(), nullptr);
-    if (open) ASSERT_TRUE(drivers::wait<void>([&](auto h) { device_->open(h); }).ok());
+    if (open) {
+      ASSERT_TRUE(drivers::wait<void>([&](auto h) { device_->open(h); }).ok());
+    }
     record_ = std::make_shared<ScanRecord>(hub_);
     session_ = std::make_unique<ScanSession>(
         config_, ScanSessionParts{device_, make_walker_factory(config_), make_level_assembler(config_), record_, nullptr});
@@ -405,6 +407,30 @@ TEST_F(ScanSessionTest, WritesTheResultsBeforeTheJournalSaysTheScanIsFinished) {
   EXPECT_FALSE(session_->resume_from_journal());
 }
 
+/// An emulator served on its own thread until this is destroyed: declare it
+/// after the machine and options it serves with, so it stops first.
+class ServedEmulator {
+public:
+  /// Sets `options.on_ready`, runs `serve(options, stop)` on the thread and
+  /// waits for the link to come up.
+  template <class Options, class Serve>
+  void start(Options& options, Serve serve, const char* what) {
+    auto ready = std::make_shared<std::promise<void>>();
+    auto up = ready->get_future();
+    options.on_ready = [ready](const std::string&) { ready->set_value(); };
+    thread_ = std::thread([this, &options, serve] { (void)serve(options, stop_); });
+    if (up.wait_for(std::chrono::seconds(30)) != std::future_status::ready) ADD_FAILURE() << what << " did not come up";
+  }
+  ~ServedEmulator() {
+    stop_ = true;
+    if (thread_.joinable()) thread_.join();
+  }
+
+private:
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
 /// lamina-sim's arm on a pty, in this process: the simulated operator traces
 /// sphere:20 at z = from, from + step, ... <= to.
 class ArmOperator {
@@ -429,23 +455,16 @@ public:
     options_.time_scale = 5;
     options_.hand_speed_mm_per_s = 100;
     options_.point_spacing_mm = 2.0;
-    std::promise<void> ready;
-    auto up = ready.get_future();
-    options_.on_ready = [&ready](const std::string&) { ready.set_value(); };
-    thread_ = std::thread([this] { (void)sim::run_arm_emulator(*machine_, options_, nullptr, stop_); });
-    if (up.wait_for(std::chrono::seconds(30)) != std::future_status::ready) ADD_FAILURE() << "the arm emulator did not come up";
-  }
-  ~ArmOperator() {
-    stop_ = true;
-    thread_.join();
+    served_.start(
+        options_, [this](auto& o, const auto& stop) { return sim::run_arm_emulator(*machine_, o, nullptr, stop); },
+        "the arm emulator");
   }
   std::shared_ptr<sim::EmulatorControl> control = std::make_shared<sim::EmulatorControl>();
 
 private:
   std::unique_ptr<sim::Machine> machine_;
   sim::ArmEmulatorOptions options_;
-  std::atomic<bool> stop_{false};
-  std::thread thread_;
+  ServedEmulator served_;
 };
 
 /// The arm on the emulator's pty, tracing by hand.
@@ -539,22 +558,15 @@ public:
     machine_ = std::make_unique<sim::Machine>(sim::Part::load("sphere:20", part), sim::MachineOptions{});
     options_.pty_link = link.string();
     options_.time_scale = 1000;
-    std::promise<void> ready;
-    auto up = ready.get_future();
-    options_.on_ready = [&ready](const std::string&) { ready.set_value(); };
-    thread_ = std::thread([this] { (void)sim::run_grbl_emulator(*machine_, options_, nullptr, stop_); });
-    if (up.wait_for(std::chrono::seconds(30)) != std::future_status::ready) ADD_FAILURE() << "the GRBL emulator did not come up";
-  }
-  ~GrblTable() {
-    stop_ = true;
-    thread_.join();
+    served_.start(
+        options_, [this](auto& o, const auto& stop) { return sim::run_grbl_emulator(*machine_, o, nullptr, stop); },
+        "the GRBL emulator");
   }
 
 private:
   std::unique_ptr<sim::Machine> machine_;
   sim::GrblEmulatorOptions options_;
-  std::atomic<bool> stop_{false};
-  std::thread thread_;
+  ServedEmulator served_;
 };
 
 TEST_F(ScanSessionTest, AMachineThatDidNotOpenIsAFaultThatSaysWhyAndResumeOpensIt) {
