@@ -367,8 +367,8 @@ json ScanRecord::report() const {
   {
     std::lock_guard lock(mutex_);
     // Counted by this daemon process: after a resume, since the resume.
-    // elapsed_s is wall time: the machine's on real hardware; a time-scaled
-    // simulator ran `time_scale` times more.
+    // elapsed_s is the in-process machine's own clock, else wall time (a
+    // real machine's; a time-scaled lamina-sim ran `time_scale` times more).
     probing = {{"probe_moves", probe_moves_}, {"touches", touches_}, {"elapsed_s", machine_time_s_}};
     check = check_;
     report = skin_report_locked();

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <ctime>
 #include <map>
+#include <set>
 #include <span>
 #include <tuple>
 #include <utility>
@@ -86,6 +87,7 @@ struct ScanSession::Run {
   std::unique_ptr<Journal> journal;
   reconstruct::Skin skin;
   std::map<double, DoneLevel> done;      ///< levels in the skin, by z
+  std::set<double> refused;              ///< levels probed whole that the skin refused (not probed again)
   std::uint32_t next_refined_id = 0;
   std::chrono::steady_clock::time_point started = std::chrono::steady_clock::now();
   std::optional<double> sim_started_s;   ///< the in-process machine's clock when the run (re)started
@@ -101,7 +103,7 @@ void ScanSession::adopt_settings(const Config& config) {
   config_.scan = config.scan;
   config_.probe = config.probe;
   parts_.walker = make_walker_factory(config_);
-  parts_.assembler = make_level_assembler(config_);
+  parts_.assembler = assembler_factory_ ? assembler_factory_(config_) : make_level_assembler(config_);
 }
 
 ScanSession::~ScanSession() {
@@ -685,13 +687,23 @@ std::optional<std::string> ScanSession::resume_from_journal() {
       } else if (const auto* r = std::get_if<journal::LevelEnd>(&record)) {
         auto level = open_levels.find(r->level);
         if (level == open_levels.end()) continue;
+        // A level refused before the restart is refused again (assembly and
+        // the skin are deterministic) and, as in the scan that refused it,
+        // not probed again.
         std::string error;
-        if (auto raw = parts_.assembler(level->second.z, level->second.hits, error)) {
-          if (run->skin.add_level(*raw)) {
+        const double z = level->second.z;
+        if (auto raw = parts_.assembler(z, level->second.hits, error)) {
+          if (auto added = run->skin.add_level(*raw)) {
             replayed_hits += level->second.hits.size();
-            run->done[level->second.z] = done_level(level->second.hits);
+            run->done[z] = done_level(level->second.hits);
             parts_.record->level_done(*raw, run->skin, level->second.refined);
+          } else {
+            parts_.record->level_refused(z, "refused by the skin: " + added.error->message);
+            run->refused.insert(z);
           }
+        } else {
+          parts_.record->level_refused(z, error);
+          run->refused.insert(z);
         }
         open_levels.erase(level);
         if (unfinished == r->level) unfinished = k_none;
@@ -751,11 +763,13 @@ void ScanSession::run_scan(Run& run) {
     if (!raw) {
       if (log) log->warn("level z={:.4f}: not assembled: {}", level.z, error);
       parts_.record->level_refused(level.z, error);
+      run.refused.insert(level.z);
       return false;
     }
     if (auto status = run.skin.add_level(*raw); !status) {
       if (log) log->warn("level z={:.4f}: refused by the skin: {}", level.z, status.error->message);
       parts_.record->level_refused(level.z, "refused by the skin: " + status.error->message);
+      run.refused.insert(level.z);
       return false;
     }
     run.done[level.z] = done_level(level.hits);
@@ -795,6 +809,7 @@ void ScanSession::run_scan(Run& run) {
     });
     if (!slab->ambiguous && asks == slab->warnings.end()) return true;
     const double mid = 0.5 * (lower_z + upper_z);
+    if (run.refused.count(mid)) return true;  // probed and refused before a restart, as it would be again
     const std::string reason = slab->ambiguous ? "slab " + std::to_string(lower_z) + ".." + std::to_string(upper_z) +
                                                      " is ambiguous"
                                                : asks->message;
@@ -815,6 +830,7 @@ void ScanSession::run_scan(Run& run) {
   std::optional<double> previous;
   for (std::size_t i = 0; !planned_abort && i < run.planned.size(); ++i) {
     const double z = run.planned[i];
+    if (run.refused.count(z)) continue;  // replayed: the uninterrupted scan went on without it too
     if (run.done.count(z)) {  // replayed from the journal; its refinements may be unfinished
       if (previous && !refine(*previous, z, 0)) break;
       previous = z;

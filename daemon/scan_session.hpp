@@ -106,6 +106,11 @@ public:
   /// says it is finished: a kill at any moment leaves either an unfinished
   /// scan that the next start completes, or a finished one with its results.
   void set_results_dir(std::filesystem::path dir);
+  /// How the level assembler is made from a scan's settings when it starts
+  /// or resumes (default: make_level_assembler). Before start() or
+  /// resume_from_journal() only; tests wrap the real one.
+  using AssemblerFactory = std::function<LevelAssembler(const Config&)>;
+  void set_assembler_factory(AssemblerFactory factory) { assembler_factory_ = std::move(factory); }
 
 private:
   struct Level;
@@ -138,6 +143,7 @@ private:
   void set_state(protocol::ScanState state, const std::string& reason = {});
 
   Config config_;
+  AssemblerFactory assembler_factory_;
   ScanSessionParts parts_;
   mutable std::mutex mutex_;
   std::condition_variable changed_;

@@ -120,12 +120,14 @@ protected:
     ASSERT_GE(record_->status().levels_done, 1);
     ASSERT_LT(record_->status().levels_done, 10) << "the scan finished before it could be interrupted";
   }
-  /// A new daemon on the same device: a fresh record and session with `config`.
-  void restart(const Config& config) {
+  /// A new daemon on the same device: a fresh record and session with `config`
+  /// (and its level assemblers made by `assemblers`, if given).
+  void restart(const Config& config, ScanSession::AssemblerFactory assemblers = {}) {
     session_.reset();
     record_ = std::make_shared<ScanRecord>(hub_);
     session_ = std::make_unique<ScanSession>(
         config, ScanSessionParts{device_, make_walker_factory(config), make_level_assembler(config), record_, nullptr});
+    if (assemblers) session_->set_assembler_factory(std::move(assemblers));
   }
 
   ScanState wait_for(std::initializer_list<ScanState> states) {
@@ -306,6 +308,60 @@ TEST_F(ScanSessionTest, ResumesAnInterruptedScanFromItsJournal) {
   EXPECT_EQ(check.genus, 0);
   // Nothing more to resume.
   EXPECT_FALSE(session_->resume_from_journal());
+}
+
+/// Makes the configured assembler, but one to which level z = `z` cannot be assembled.
+ScanSession::AssemblerFactory refusing_assembler(double z) {
+  return [z](const Config& config) -> LevelAssembler {
+    return [inner = make_level_assembler(config), z](double at, const std::vector<journal::Hit>& hits,
+                                                      std::string& error) -> std::optional<reconstruct::RawLevel> {
+      if (std::abs(at - z) < 1e-9) {
+        error = "test: this level cannot be assembled";
+        return std::nullopt;
+      }
+      return inner(at, hits, error);
+    };
+  };
+}
+
+TEST_F(ScanSessionTest, AResumedScanDoesNotProbeALevelRefusedBeforeTheRestart) {
+  build(2000);
+  // Uninterrupted: level z = 10 is probed, refused, and left out.
+  restart(config_, refusing_assembler(10));
+  ASSERT_TRUE(session_->start(std::nullopt).ok());
+  ASSERT_EQ(session_->wait(), ScanState::done) << record_->status().fault_reason;
+  const auto whole = *record_->mesh();
+  const auto whole_report = record_->report();
+  ASSERT_EQ(whole_report["refused_levels"].size(), 1u) << whole_report["refused_levels"].dump();
+  EXPECT_EQ(record_->status().levels_done, 9);
+
+  // Interrupted after z = 10 was refused, then resumed by a new daemon.
+  restart(config_, refusing_assembler(10));
+  ASSERT_TRUE(session_->start(std::nullopt).ok());
+  ASSERT_NO_FATAL_FAILURE(interrupt_after(4));  // 2, 6, (10 refused), 14, 18...
+  const auto dir = session_->scan_dir();
+  restart(config_, refusing_assembler(10));
+  ASSERT_TRUE(session_->resume_from_journal());
+  ASSERT_EQ(session_->wait(), ScanState::done) << record_->status().fault_reason;
+  EXPECT_EQ(record_->status().levels_done, 9);
+  const auto report = record_->report();
+  ASSERT_EQ(report["refused_levels"].size(), 1u) << report["refused_levels"].dump();
+  EXPECT_NEAR(report["refused_levels"][0]["z"].get<double>(), 10.0, 1e-9);
+  // Level 10 was probed once, before the restart, as in the uninterrupted scan.
+  auto journal = read_journal(dir / "journal.lj");
+  ASSERT_TRUE(journal.ok()) << journal.error().message;
+  int starts_at_10 = 0;
+  for (const auto& r : journal->records)
+    if (const auto* start = std::get_if<journal::LevelStart>(&r)) starts_at_10 += std::abs(start->z - 10.0) < 1e-9;
+  EXPECT_EQ(starts_at_10, 1);
+  const auto resumed = *record_->mesh();
+  // And the mesh is the uninterrupted scan's.
+  ASSERT_EQ(resumed.vertices.size(), whole.vertices.size());
+  EXPECT_EQ(resumed.triangles, whole.triangles);
+  for (std::size_t i = 0; i < whole.vertices.size(); ++i) {
+    const auto &a = resumed.vertices[i], &b = whole.vertices[i];
+    ASSERT_TRUE(a.x == b.x && a.y == b.y && a.z == b.z) << "vertex " << i;
+  }
 }
 
 TEST_F(ScanSessionTest, AResumedScanKeepsThePlanItWasStartedWith) {
