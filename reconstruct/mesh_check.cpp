@@ -285,6 +285,7 @@ MeshCheck check_mesh(const TriangleMesh& mesh) {
   // Euler characteristic of the surface the triangles form: vertices that no
   // triangle uses are not part of it.
   const auto used_vertices = static_cast<long>(std::count(referenced.begin(), referenced.end(), true));
+  check.unreferenced_vertices = vertex_count - static_cast<std::size_t>(used_vertices);
   check.euler_characteristic =
       used_vertices - static_cast<long>(check.edges) + static_cast<long>(combinatorial_count);
   // Each closed orientable component has chi = 2 - 2g, so the total genus is

@@ -13,6 +13,7 @@ namespace lamina::reconstruct {
 
 struct MeshCheck {
   std::size_t vertices = 0, edges = 0, triangles = 0;
+  std::size_t unreferenced_vertices = 0; ///< vertices no triangle uses
   std::size_t boundary_edges = 0;        ///< edges with one triangle
   std::size_t non_manifold_edges = 0;    ///< edges with more than two triangles
   std::size_t non_manifold_vertices = 0; ///< vertices whose link is not one fan

@@ -971,6 +971,26 @@ std::size_t SkinMeshSnapshot::triangle_count() const {
   return n;
 }
 
+namespace {
+
+void drop_unreferenced_vertices(TriangleMesh& mesh) {
+  constexpr std::uint32_t k_unused = UINT32_MAX;
+  std::vector<std::uint32_t> renumbered(mesh.vertices.size(), k_unused);
+  for (const auto& t : mesh.triangles)
+    for (std::uint32_t v : t) renumbered[v] = 0;
+  std::uint32_t kept = 0;
+  for (std::size_t v = 0; v < mesh.vertices.size(); ++v) {
+    if (renumbered[v] == k_unused) continue;
+    renumbered[v] = kept;
+    mesh.vertices[kept++] = mesh.vertices[v];
+  }
+  mesh.vertices.resize(kept);
+  for (auto& t : mesh.triangles)
+    for (std::uint32_t& v : t) v = renumbered[v];
+}
+
+}  // namespace
+
 TriangleMesh assemble_mesh(const SkinMeshSnapshot& snapshot) {
   TriangleMesh mesh;
   mesh.vertices.reserve(snapshot.vertex_count());
@@ -1006,6 +1026,11 @@ TriangleMesh assemble_mesh(const SkinMeshSnapshot& snapshot) {
     const std::uint32_t base = offset.at(cap.level);
     for (const auto& t : cap.triangles) mesh.triangles.push_back({base + t[0], base + t[1], base + t[2]});
   }
+  // A filled cavity takes the points of its hole contours out with its
+  // triangles: the mesh keeps no vertex that no triangle uses.
+  if (std::any_of(snapshot.slabs.begin(), snapshot.slabs.end(),
+                  [](const auto& slab) { return slab.dropped && !slab.dropped->empty(); }))
+    drop_unreferenced_vertices(mesh);
   return mesh;
 }
 

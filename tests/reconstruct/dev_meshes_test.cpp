@@ -82,17 +82,18 @@ TEST_P(DevMeshProof, ReconstructionIsClosedManifoldAndCloseToTheOriginal) {
   ASSERT_EQ(f.open_sections, 0u) << "the slicer found open sections: the original is not closed";
   ASSERT_TRUE(f.reconstructed) << f.error;
   const MeshCheck& m = f.check;
-  char figures[320];
+  char figures[400];
   std::snprintf(figures, sizeof figures,
-                "closed %d manifold %d outward %d self-intersections %zu genus %ld (true %ld) components %zu, "
+                "closed %d manifold %d outward %d self-intersections %zu unreferenced vertices %zu genus %ld (true %ld) components %zu, "
                 "H %.3f mm = %.2f h (to 0.1 h; h %.3f mm; unseen by the contours %.2f h), %zu triangles, %.0f ms",
-                m.closed, m.manifold, m.outward, m.self_intersections, m.genus, c.mesh.genus, m.components,
+                m.closed, m.manifold, m.outward, m.self_intersections, m.unreferenced_vertices, m.genus, c.mesh.genus, m.components,
                 f.hausdorff_mm, f.hausdorff_mm / f.spacing_mm, f.spacing_mm, f.unseen_mm / f.spacing_mm, m.triangles,
                 f.reconstruct_ms);
   std::printf("%s/%zu: %s\n", c.mesh.name, c.levels, figures);
 
   std::string known;
-  require(c, "surface", m.closed && m.manifold && m.outward && m.self_intersections == 0, figures, known);
+  require(c, "surface", m.closed && m.manifold && m.outward && m.self_intersections == 0 && m.unreferenced_vertices == 0,
+          figures, known);
   if (c.levels >= 120 && std::string_view(c.mesh.name) != "femur")
     require(c, "topology", m.genus == c.mesh.genus && m.components == c.mesh.components, figures, known);
   require(c, "hausdorff", f.hausdorff_mm >= 0 && f.hausdorff_mm <= f.spacing_mm, figures, known);

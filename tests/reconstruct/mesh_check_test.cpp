@@ -90,6 +90,16 @@ TEST(MeshCheck, CubeFarFromOriginKeepsVolumeAndArea) {
   EXPECT_EQ(c.boundary_loops, 0u);
 }
 
+TEST(MeshCheck, AVertexNoTriangleUsesIsCountedAndLeftOutOfTheTopology) {
+  TriangleMesh mesh = box();
+  EXPECT_EQ(check_mesh(mesh).unreferenced_vertices, 0u);
+  mesh.vertices.push_back({5, 5, 5});
+  const MeshCheck check = check_mesh(mesh);
+  EXPECT_EQ(check.unreferenced_vertices, 1u);
+  EXPECT_EQ(check.euler_characteristic, 2);
+  EXPECT_EQ(check.genus, 0);
+}
+
 TEST(MeshCheck, TorusHasGenusOne) {
   const MeshCheck c = check_mesh(torus(10, 3, 48, 24));
   EXPECT_TRUE(c.closed && c.manifold && c.oriented && c.outward);

@@ -41,6 +41,7 @@ TEST_P(ShapeTest, SkinIsAClosedManifoldWithTheRightTopology) {
   EXPECT_TRUE(check.outward);
   EXPECT_EQ(check.self_intersections, 0u);
   EXPECT_EQ(check.degenerate_triangles, 0u);
+  EXPECT_EQ(check.unreferenced_vertices, 0u);
   EXPECT_EQ(check.genus, shape.genus);
   EXPECT_EQ(check.components, shape.components);
   const SkinReport& report = result.value().report;
