@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <initializer_list>
 #include <limits>
 #include <numeric>
 #include <stdexcept>
@@ -58,10 +59,99 @@ struct EdgeUse {
   bool forward;            ///< true when the triangle walks the edge min -> max
 };
 
+constexpr int k_unknown = 2;
+
+// The sign of the orientation of (a, b, c, d) when floating point settles
+// it, else k_unknown (the caller decides exactly). Four points in one
+// coordinate plane (a level: same z) are coplanar, exactly 0. Otherwise the
+// rounded determinant counts when it exceeds the first-stage bound of
+// Shewchuk's orient3d ("Adaptive precision floating-point arithmetic and
+// fast robust geometric predicates", 1997), which covers the rounding of
+// the differences and products; tiny magnitudes (where underflow could void
+// the bound) are left unknown.
+int certain_orientation(const Point3& a, const Point3& b, const Point3& c, const Point3& d) {
+  if ((a.z == d.z && b.z == d.z && c.z == d.z) || (a.x == d.x && b.x == d.x && c.x == d.x) ||
+      (a.y == d.y && b.y == d.y && c.y == d.y))
+    return 0;
+  const double adx = a.x - d.x, bdx = b.x - d.x, cdx = c.x - d.x;
+  const double ady = a.y - d.y, bdy = b.y - d.y, cdy = c.y - d.y;
+  const double adz = a.z - d.z, bdz = b.z - d.z, cdz = c.z - d.z;
+  const double bdxcdy = bdx * cdy, cdxbdy = cdx * bdy;
+  const double cdxady = cdx * ady, adxcdy = adx * cdy;
+  const double adxbdy = adx * bdy, bdxady = bdx * ady;
+  const double det = adz * (bdxcdy - cdxbdy) + bdz * (cdxady - adxcdy) + cdz * (adxbdy - bdxady);
+  const double permanent = (std::abs(bdxcdy) + std::abs(cdxbdy)) * std::abs(adz) +
+                           (std::abs(cdxady) + std::abs(adxcdy)) * std::abs(bdz) +
+                           (std::abs(adxbdy) + std::abs(bdxady)) * std::abs(cdz);
+  constexpr double eps = std::numeric_limits<double>::epsilon() / 2;
+  constexpr double bound = (7.0 + 56.0 * eps) * eps;
+  if (!(permanent > 1e-250)) return k_unknown;
+  if (det > bound * permanent) return 1;
+  if (-det > bound * permanent) return -1;
+  return k_unknown;
+}
+
+// The same for three points of a plane (Shewchuk's orient2d, first stage).
+int certain_orientation(double px, double py, double qx, double qy, double rx, double ry) {
+  const double left = (px - rx) * (qy - ry), right = (py - ry) * (qx - rx);
+  const double det = left - right, sum = std::abs(left) + std::abs(right);
+  constexpr double eps = std::numeric_limits<double>::epsilon() / 2;
+  constexpr double bound = (3.0 + 16.0 * eps) * eps;
+  if (!(sum > 1e-250)) return k_unknown;
+  if (det > bound * sum) return 1;
+  if (-det > bound * sum) return -1;
+  return k_unknown;
+}
+
+// Whether r and s lie strictly on opposite sides of the line pq in some
+// projection onto a coordinate plane in which p, q, r are not collinear.
+// Then, should the four points be coplanar, that projection maps their
+// plane one-to-one and r and s are on opposite sides of pq in it too.
+bool certainly_opposite(const Point3& p, const Point3& q, const Point3& r, const Point3& s) {
+  const auto opposite = [](double px, double py, double qx, double qy, double rx, double ry, double sx, double sy) {
+    const int o_r = certain_orientation(px, py, qx, qy, rx, ry), o_s = certain_orientation(px, py, qx, qy, sx, sy);
+    return o_r != k_unknown && o_s != k_unknown && o_r * o_s < 0;
+  };
+  return opposite(p.x, p.y, q.x, q.y, r.x, r.y, s.x, s.y) || opposite(p.x, p.z, q.x, q.z, r.x, r.z, s.x, s.z) ||
+         opposite(p.y, p.z, q.y, q.z, r.y, r.z, s.y, s.z);
+}
+
+// Does segment pq meet the closed (non-degenerate) triangle abc? true or
+// false when floating point settles it, else k_unknown. The line pq misses
+// the triangle when it passes two of the triangle's sides on opposite
+// hands (two of orientation(p, q, side) strictly opposite: then the line is
+// not in the triangle's plane and meets it outside); the segment misses it
+// when both ends are strictly on one side of its plane; it meets it when
+// the ends are strictly on both sides and the line passes every side on
+// the same hand (or on one).
+int certain_segment_meets(const Point3& a, const Point3& b, const Point3& c, const Point3& p, const Point3& q) {
+  const int sp = certain_orientation(a, b, c, p), sq = certain_orientation(a, b, c, q);
+  if (sp != k_unknown && sp != 0 && sp == sq) return 0;
+  const int o[3] = {certain_orientation(p, q, a, b), certain_orientation(p, q, b, c), certain_orientation(p, q, c, a)};
+  bool positive = false, negative = false, unknown = false;
+  for (int s : o) positive |= s == 1, negative |= s == -1, unknown |= s == k_unknown;
+  if (positive && negative) return 0;
+  if (!unknown && sp != k_unknown && sq != k_unknown && sp * sq < 0) return 1;
+  return k_unknown;
+}
+
+// Whether the points are all strictly on one side of the plane of the
+// (non-degenerate) triangle, shown in floating point; false when unsure.
+bool certainly_off_plane(const Point3& t0, const Point3& t1, const Point3& t2, std::initializer_list<const Point3*> points) {
+  int side = 0;
+  for (const Point3* p : points) {
+    const int s = certain_orientation(t0, t1, t2, *p);
+    if (s == 0 || s == k_unknown || (side != 0 && s != side)) return false;
+    side = s;
+  }
+  return true;
+}
+
 /// Do two non-degenerate triangles of the soup intersect other than along
 /// what they share? Same rules as CGAL's PMP::self_intersections, applied to
 /// vertex indices so that non-manifold soups can be checked too (PMP needs a
-/// valid halfedge graph).
+/// valid halfedge graph). Floating-point filters settle the common cases
+/// (see certain_orientation); CGAL's exact predicates decide the rest.
 bool faces_intersect(const TriangleMesh& mesh, const Triangle& a, const Triangle& b) {
   int shared = 0;
   int ia = -1, ib = -1;  // a shared corner in each
@@ -72,7 +162,8 @@ bool faces_intersect(const TriangleMesh& mesh, const Triangle& a, const Triangle
         ia = i;
         ib = j;
       }
-  const auto p = [&](std::uint32_t v) { return to_cgal(mesh.vertices[v]); };
+  const auto& v = mesh.vertices;
+  const auto p = [&](std::uint32_t i) { return to_cgal(v[i]); };
   if (shared == 3) return true;  // the same triangle twice
   if (shared == 2) {
     // The two opposite vertices: the triangles overlap when they are coplanar
@@ -85,52 +176,178 @@ bool faces_intersect(const TriangleMesh& mesh, const Triangle& a, const Triangle
     bool first = true;
     for (int i = 0; i < 3; ++i)
       if (a[i] != oa) (first ? e0 : e1) = a[i], first = false;
+    const int o = certain_orientation(v[e0], v[e1], v[oa], v[ob]);
+    if (o == 1 || o == -1) return false;  // not coplanar
+    if (certainly_opposite(v[e0], v[e1], v[oa], v[ob])) return false;
     return CGAL::coplanar(p(e0), p(e1), p(oa), p(ob)) &&
            CGAL::coplanar_orientation(p(e0), p(e1), p(oa), p(ob)) == CGAL::POSITIVE;
   }
-  const Kernel::Triangle_3 ta(p(a[0]), p(a[1]), p(a[2]));
-  const Kernel::Triangle_3 tb(p(b[0]), p(b[1]), p(b[2]));
+  const Point3 &a0 = v[a[0]], &a1 = v[a[1]], &a2 = v[a[2]];
+  const Point3 &b0 = v[b[0]], &b1 = v[b[1]], &b2 = v[b[2]];
   if (shared == 1) {
     // They meet at the shared vertex; anything more shows as the opposite
     // side of one crossing the other triangle.
-    const Kernel::Segment_3 sa(p(a[(ia + 1) % 3]), p(a[(ia + 2) % 3]));
-    const Kernel::Segment_3 sb(p(b[(ib + 1) % 3]), p(b[(ib + 2) % 3]));
-    return CGAL::do_intersect(ta, sb) || CGAL::do_intersect(tb, sa);
+    const std::uint32_t sa0 = a[(ia + 1) % 3], sa1 = a[(ia + 2) % 3];
+    const std::uint32_t sb0 = b[(ib + 1) % 3], sb1 = b[(ib + 2) % 3];
+    const int sb_meets = certain_segment_meets(a0, a1, a2, v[sb0], v[sb1]);
+    if (sb_meets == 1) return true;
+    const int sa_meets = certain_segment_meets(b0, b1, b2, v[sa0], v[sa1]);
+    if (sa_meets == 1) return true;
+    if (sb_meets == 0 && sa_meets == 0) return false;
+    if (sb_meets == k_unknown) {
+      const Kernel::Triangle_3 ta(p(a[0]), p(a[1]), p(a[2]));
+      if (CGAL::do_intersect(ta, Kernel::Segment_3(p(sb0), p(sb1)))) return true;
+    }
+    if (sa_meets == 0) return false;
+    const Kernel::Triangle_3 tb(p(b[0]), p(b[1]), p(b[2]));
+    return CGAL::do_intersect(tb, Kernel::Segment_3(p(sa0), p(sa1)));
   }
+  if (certainly_off_plane(a0, a1, a2, {&b0, &b1, &b2}) || certainly_off_plane(b0, b1, b2, {&a0, &a1, &a2})) return false;
+  const Kernel::Triangle_3 ta(p(a[0]), p(a[1]), p(a[2]));
+  const Kernel::Triangle_3 tb(p(b[0]), p(b[1]), p(b[2]));
   return CGAL::do_intersect(ta, tb);
+}
+
+// Calls test(a, b) once for each pair of usable triangles whose boxes meet
+// (closed) with at least one of them in `among` (nullptr: all of them).
+// A uniform grid of cells about the size of a box, each pair reported in
+// the cell holding the low corner of the boxes' common part; CGAL's
+// segment trees instead when the cells would be crowded (many large boxes).
+template <typename Usable, typename Test>
+void for_each_box_pair(const TriangleMesh& mesh, Usable&& usable, const std::vector<bool>* among, Test&& test) {
+  struct Box {
+    double lo[3], hi[3];
+    std::uint32_t triangle;
+    bool among;
+  };
+  const auto box_of = [&](std::uint32_t t) {
+    const auto& tri = mesh.triangles[t];
+    const Point3 &p = mesh.vertices[tri[0]], &q = mesh.vertices[tri[1]], &r = mesh.vertices[tri[2]];
+    return Box{{std::min({p.x, q.x, r.x}), std::min({p.y, q.y, r.y}), std::min({p.z, q.z, r.z})},
+               {std::max({p.x, q.x, r.x}), std::max({p.y, q.y, r.y}), std::max({p.z, q.z, r.z})},
+               t,
+               among == nullptr || (*among)[t]};
+  };
+  thread_local std::vector<Box> boxes;
+  boxes.clear();
+  // The boxes of `among` first; then the others that meet their extent
+  // (the rest can meet none of them).
+  double extent_lo[3] = {INFINITY, INFINITY, INFINITY}, extent_hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+  double size = 0;
+  const auto add = [&](const Box& box) {
+    double largest = 0;
+    for (int k = 0; k < 3; ++k) {
+      extent_lo[k] = std::min(extent_lo[k], box.lo[k]);
+      extent_hi[k] = std::max(extent_hi[k], box.hi[k]);
+      largest = std::max(largest, box.hi[k] - box.lo[k]);
+    }
+    size += largest;
+    boxes.push_back(box);
+  };
+  for (std::uint32_t t = 0; t < mesh.triangles.size(); ++t)
+    if ((among == nullptr || (*among)[t]) && usable(t)) add(box_of(t));
+  const std::size_t in_among = boxes.size();
+  if (in_among == 0) return;
+  if (among != nullptr) {
+    const double lo[3] = {extent_lo[0], extent_lo[1], extent_lo[2]}, hi[3] = {extent_hi[0], extent_hi[1], extent_hi[2]};
+    for (std::uint32_t t = 0; t < mesh.triangles.size(); ++t) {
+      if ((*among)[t]) continue;
+      const Box box = box_of(t);
+      if (box.lo[0] <= hi[0] && lo[0] <= box.hi[0] && box.lo[1] <= hi[1] && lo[1] <= box.hi[1] && box.lo[2] <= hi[2] &&
+          lo[2] <= box.hi[2] && usable(t))
+        add(box);
+    }
+  }
+  if (boxes.size() < 2) return;
+
+  // Cells: the mean box size, or larger so that there are at most a few
+  // per box.
+  const double n = static_cast<double>(boxes.size());
+  double extent[3];
+  for (int k = 0; k < 3; ++k) extent[k] = std::max(extent_hi[k] - extent_lo[k], 0.0);
+  double cell = std::max(size / n, 1e-9 * std::max({extent[0], extent[1], extent[2], 1e-300}));
+  const auto cells_along = [&](int k, double c) { return static_cast<std::size_t>(extent[k] / c) + 1; };
+  while (static_cast<double>(cells_along(0, cell)) * static_cast<double>(cells_along(1, cell)) *
+             static_cast<double>(cells_along(2, cell)) > 4 * n + 64)
+    cell *= 1.5;
+  const std::size_t nx = cells_along(0, cell), ny = cells_along(1, cell), nz = cells_along(2, cell);
+  const double per_cell = 1 / cell;
+  const auto index = [&](int k, double x, std::size_t count) {
+    return std::min(count - 1, static_cast<std::size_t>(std::max(0.0, (x - extent_lo[k]) * per_cell)));
+  };
+  struct Span {
+    std::size_t x0, x1, y0, y1, z0, z1;
+  };
+  const auto span = [&](const Box& b) {
+    return Span{index(0, b.lo[0], nx), index(0, b.hi[0], nx), index(1, b.lo[1], ny),
+                index(1, b.hi[1], ny), index(2, b.lo[2], nz), index(2, b.hi[2], nz)};
+  };
+  thread_local std::vector<std::uint32_t> start, items, fill;
+  start.assign(nx * ny * nz + 1, 0);
+  for (const Box& b : boxes) {
+    const Span s = span(b);
+    for (std::size_t z = s.z0; z <= s.z1; ++z)
+      for (std::size_t y = s.y0; y <= s.y1; ++y)
+        for (std::size_t x = s.x0; x <= s.x1; ++x) ++start[(z * ny + y) * nx + x + 1];
+  }
+  // The pairs the cells hold, counted before they are looked at.
+  double crowd = 0;
+  for (std::size_t c = 0; c + 1 < start.size(); ++c) {
+    crowd += 0.5 * static_cast<double>(start[c + 1]) * static_cast<double>(start[c + 1]);
+    start[c + 1] += start[c];
+  }
+  if (crowd <= 64 * n + 4096) {
+    items.resize(start.back());
+    fill.assign(start.begin(), start.end() - 1);
+    for (std::uint32_t i = 0; i < boxes.size(); ++i) {
+      const Span s = span(boxes[i]);
+      for (std::size_t z = s.z0; z <= s.z1; ++z)
+        for (std::size_t y = s.y0; y <= s.y1; ++y)
+          for (std::size_t x = s.x0; x <= s.x1; ++x) items[fill[(z * ny + y) * nx + x]++] = i;
+    }
+    for (std::size_t c = 0; c + 1 < start.size(); ++c)
+      for (std::uint32_t p = start[c]; p < start[c + 1]; ++p) {
+        const Box& bi = boxes[items[p]];
+        for (std::uint32_t q = p + 1; q < start[c + 1]; ++q) {
+          const Box& bj = boxes[items[q]];
+          if (!bi.among && !bj.among) continue;
+          if (!(bi.lo[0] <= bj.hi[0] && bj.lo[0] <= bi.hi[0] && bi.lo[1] <= bj.hi[1] && bj.lo[1] <= bi.hi[1] &&
+                bi.lo[2] <= bj.hi[2] && bj.lo[2] <= bi.hi[2]))
+            continue;
+          const std::size_t corner = (index(2, std::max(bi.lo[2], bj.lo[2]), nz) * ny +
+                                      index(1, std::max(bi.lo[1], bj.lo[1]), ny)) * nx +
+                                     index(0, std::max(bi.lo[0], bj.lo[0]), nx);
+          if (corner == c) test(bi.triangle, bj.triangle);
+        }
+      }
+    return;
+  }
+  using CgalBox = CGAL::Box_intersection_d::Box_with_info_d<double, 3, std::uint32_t>;
+  std::vector<CgalBox> inside, outside;  // in `among`; not in it
+  inside.reserve(in_among);
+  for (const Box& b : boxes)
+    (b.among ? inside : outside).emplace_back(CGAL::Bbox_3(b.lo[0], b.lo[1], b.lo[2], b.hi[0], b.hi[1], b.hi[2]), b.triangle);
+  const auto callback = [&](const CgalBox& x, const CgalBox& y) { test(x.info(), y.info()); };
+  CGAL::box_self_intersection_d<CGAL::Sequential_tag>(inside.begin(), inside.end(), callback);
+  if (!outside.empty())
+    CGAL::box_intersection_d<CGAL::Sequential_tag>(inside.begin(), inside.end(), outside.begin(), outside.end(), callback);
 }
 
 // Calls found(a, b) for each intersecting pair of usable triangles with at
 // least one of them in `among` (nullptr: all of them).
-template <typename Found>
-void for_each_self_intersection(const TriangleMesh& mesh, const std::vector<bool>& usable, Found&& found,
+template <typename Usable, typename Found>
+void for_each_self_intersection(const TriangleMesh& mesh, Usable&& usable, Found&& found,
                                 const std::vector<bool>* among = nullptr) {
-  using Box = CGAL::Box_intersection_d::Box_with_info_d<double, 3, std::uint32_t>;
-  std::vector<Box> boxes, others;  // in `among`; not in it
-  boxes.reserve(mesh.triangles.size());
-  for (std::uint32_t t = 0; t < mesh.triangles.size(); ++t) {
-    if (!usable[t]) continue;
-    const auto& tri = mesh.triangles[t];
-    const CGAL::Bbox_3 box = to_cgal(mesh.vertices[tri[0]]).bbox() + to_cgal(mesh.vertices[tri[1]]).bbox() +
-                             to_cgal(mesh.vertices[tri[2]]).bbox();
-    (among == nullptr || (*among)[t] ? boxes : others).emplace_back(box, t);
-  }
-  const auto test = [&](const Box& a, const Box& b) {
-    if (faces_intersect(mesh, mesh.triangles[a.info()], mesh.triangles[b.info()])) found(a.info(), b.info());
-  };
-  CGAL::box_self_intersection_d<CGAL::Sequential_tag>(boxes.begin(), boxes.end(), test);
-  if (!others.empty() && !boxes.empty())
-    CGAL::box_intersection_d<CGAL::Sequential_tag>(boxes.begin(), boxes.end(), others.begin(), others.end(), test);
+  for_each_box_pair(mesh, usable, among, [&](std::uint32_t a, std::uint32_t b) {
+    if (faces_intersect(mesh, mesh.triangles[a], mesh.triangles[b])) found(a, b);
+  });
 }
 
-std::vector<bool> usable_triangles(const TriangleMesh& mesh) {
-  std::vector<bool> usable(mesh.triangles.size());
-  for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
-    const auto& tri = mesh.triangles[t];
-    usable[t] = !has_repeated_index(tri) && !CGAL::collinear(to_cgal(mesh.vertices[tri[0]]), to_cgal(mesh.vertices[tri[1]]),
-                                                             to_cgal(mesh.vertices[tri[2]]));
-  }
-  return usable;
+// Neither a repeated index nor three collinear corners.
+bool usable_triangle(const TriangleMesh& mesh, std::uint32_t t) {
+  const auto& tri = mesh.triangles[t];
+  return !has_repeated_index(tri) &&
+         !CGAL::collinear(to_cgal(mesh.vertices[tri[0]]), to_cgal(mesh.vertices[tri[1]]), to_cgal(mesh.vertices[tri[2]]));
 }
 
 }  // namespace
@@ -275,7 +492,9 @@ MeshCheck check_mesh(const TriangleMesh& mesh) {
     if (combinatorial[t]) component_volume[component_of[t]] += six_volume / 6.0;
   }
 
-  for_each_self_intersection(mesh, usable, [&](std::uint32_t, std::uint32_t) { ++check.self_intersections; });
+  for_each_self_intersection(
+      mesh, [&](std::uint32_t t) { return static_cast<bool>(usable[t]); },
+      [&](std::uint32_t, std::uint32_t) { ++check.self_intersections; });
   check.closed = combinatorial_count > 0 && check.boundary_edges == 0;
   check.manifold = check.non_manifold_edges == 0 && check.non_manifold_vertices == 0;
   check.oriented = check.oriented && check.manifold;
@@ -307,7 +526,7 @@ std::vector<std::pair<std::uint32_t, std::uint32_t>> intersecting_pairs(const Tr
     throw std::invalid_argument("intersecting_triangles: one flag per triangle");
   std::vector<std::pair<std::uint32_t, std::uint32_t>> pairs;
   for_each_self_intersection(
-      mesh, usable_triangles(mesh),
+      mesh, [&](std::uint32_t t) { return usable_triangle(mesh, t); },
       [&](std::uint32_t a, std::uint32_t b) { pairs.emplace_back(std::min(a, b), std::max(a, b)); }, among);
   std::sort(pairs.begin(), pairs.end());
   return pairs;
