@@ -45,13 +45,26 @@ class Grid {
     origin_x_ = x0, origin_y_ = y0, cell_ = cell;
     nx_ = static_cast<std::size_t>(width / cell) + 1;
     ny_ = static_cast<std::size_t>(height / cell) + 1;
+    // Each box's cell range, computed once: filling the cells and the
+    // corner rule below read it.
+    spans_.resize(boxes.size());
     start_.assign(nx_ * ny_ + 1, 0);
-    for (const Box& b : boxes) for_cells(b, [&](std::size_t c) { ++start_[c + 1]; });
+    for (std::size_t i = 0; i < boxes.size(); ++i) {
+      const Box& b = boxes[i];
+      Span& s = spans_[i];
+      s = {static_cast<std::uint32_t>(cell_x(b.x0)), static_cast<std::uint32_t>(cell_x(b.x1)),
+           static_cast<std::uint32_t>(cell_y(b.y0)), static_cast<std::uint32_t>(cell_y(b.y1))};
+      for (std::size_t cy = s.y0; cy <= s.y1; ++cy)
+        for (std::size_t cx = s.x0; cx <= s.x1; ++cx) ++start_[cy * nx_ + cx + 1];
+    }
     for (std::size_t c = 0; c < nx_ * ny_; ++c) start_[c + 1] += start_[c];
     items_.resize(start_.back());
     std::vector<std::size_t> fill(start_.begin(), start_.end() - 1);
-    for (std::size_t i = 0; i < boxes.size(); ++i)
-      for_cells(boxes[i], [&](std::size_t c) { items_[fill[c]++] = static_cast<std::uint32_t>(i); });
+    for (std::size_t i = 0; i < boxes.size(); ++i) {
+      const Span& s = spans_[i];
+      for (std::size_t cy = s.y0; cy <= s.y1; ++cy)
+        for (std::size_t cx = s.x0; cx <= s.x1; ++cx) items_[fill[cy * nx_ + cx]++] = static_cast<std::uint32_t>(i);
+    }
   }
 
   std::size_t cell_x(double x) const {
@@ -59,13 +72,6 @@ class Grid {
   }
   std::size_t cell_y(double y) const {
     return std::min(ny_ - 1, static_cast<std::size_t>(std::max(0.0, (y - origin_y_) / cell_)));
-  }
-
-  template <class F>
-  void for_cells(const Box& b, F&& f) const {
-    const std::size_t cx0 = cell_x(b.x0), cx1 = cell_x(b.x1), cy0 = cell_y(b.y0), cy1 = cell_y(b.y1);
-    for (std::size_t cy = cy0; cy <= cy1; ++cy)
-      for (std::size_t cx = cx0; cx <= cx1; ++cx) f(cy * nx_ + cx);
   }
 
   // Calls f(i, j) once for every overlapping pair i < j.
@@ -79,8 +85,11 @@ class Grid {
           const Box& bj = boxes_[j];
           if (!overlap(bi, bj)) continue;
           // Report the pair only in the cell holding the low corner of the
-          // boxes' intersection: once per pair.
-          if (cell_x(std::max(bi.x0, bj.x0)) + cell_y(std::max(bi.y0, bj.y0)) * nx_ != c) continue;
+          // boxes' intersection: once per pair. (The cell of the larger
+          // low coordinate is the larger of the two cells: cell_x and
+          // cell_y are monotonic.)
+          const std::size_t cx = std::max(spans_[i].x0, spans_[j].x0), cy = std::max(spans_[i].y0, spans_[j].y0);
+          if (cx + cy * nx_ != c) continue;
           f(std::min(i, j), std::max(i, j));
         }
       }
@@ -88,7 +97,11 @@ class Grid {
   }
 
  private:
+  struct Span {
+    std::uint32_t x0, x1, y0, y1;  ///< cells covered, inclusive
+  };
   const std::vector<Box>& boxes_;
+  std::vector<Span> spans_;
   double origin_x_ = 0, origin_y_ = 0, cell_ = 1;
   std::size_t nx_ = 1, ny_ = 1;
   std::vector<std::size_t> start_;
