@@ -96,15 +96,23 @@ std::string encode_ply(const TriangleMesh& mesh) {
       std::to_string(mesh.vertices.size()) +
       "\nproperty float x\nproperty float y\nproperty float z\nelement face " + std::to_string(mesh.triangles.size()) +
       "\nproperty list uchar int vertex_indices\nend_header\n";
-  out.reserve(out.size() + 12 * mesh.vertices.size() + 13 * mesh.triangles.size());
+  // The body is sized once and written in place (appending value by value
+  // cost a capacity check each).
+  const std::size_t header = out.size();
+  out.resize(header + 12 * mesh.vertices.size() + 13 * mesh.triangles.size());
+  char* at = out.data() + header;
+  const auto put = [&at](auto value) {
+    std::memcpy(at, &value, sizeof value);
+    at += sizeof value;
+  };
   for (const auto& v : mesh.vertices) {
-    append_binary(out, static_cast<float>(v.x));
-    append_binary(out, static_cast<float>(v.y));
-    append_binary(out, static_cast<float>(v.z));
+    put(static_cast<float>(v.x));
+    put(static_cast<float>(v.y));
+    put(static_cast<float>(v.z));
   }
   for (const auto& t : mesh.triangles) {
-    append_binary(out, std::uint8_t{3});
-    for (std::uint32_t i : t) append_binary(out, static_cast<std::int32_t>(i));
+    put(std::uint8_t{3});
+    for (std::uint32_t i : t) put(static_cast<std::int32_t>(i));
   }
   return out;
 }
