@@ -2,6 +2,7 @@ lamina_add_test_binary(reconstruct
   SOURCES
     geometry_test.cpp
     mesh_check_test.cpp
+    mesh_check_oracle_test.cpp
     mesh_io_test.cpp
     contour_file_test.cpp
     slice_test.cpp
@@ -19,7 +20,9 @@ lamina_add_test_binary(reconstruct
     skin_test.cpp
     degenerate_test.cpp
     report_json_test.cpp
-  DEPS lamina_reconstruct nlohmann_json::nlohmann_json
+  # lamina::cgal for mesh_check_oracle_test.cpp: CGAL's exact predicates
+  # are the oracle of the floating-point filters in mesh_check.cpp.
+  DEPS lamina_reconstruct nlohmann_json::nlohmann_json lamina::cgal
   # The geometry is synchronous code: no handler outlives the frame that
   # made it. CGAL's exact number types keep big stack frames, and ASan's
   # fake stacks for detect_stack_use_after_return made these cases 4.5 times
