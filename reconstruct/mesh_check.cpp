@@ -116,8 +116,8 @@ bool certainly_opposite(const Point3& p, const Point3& q, const Point3& r, const
          opposite(p.y, p.z, q.y, q.z, r.y, r.z, s.y, s.z);
 }
 
-// Does segment pq meet the closed (non-degenerate) triangle abc? true or
-// false when floating point settles it, else k_unknown. The line pq misses
+// Does segment pq meet the closed (non-degenerate) triangle abc? 1 or 0
+// when floating point settles it, else k_unknown. The line pq misses
 // the triangle when it passes two of the triangle's sides on opposite
 // hands (two of orientation(p, q, side) strictly opposite: then the line is
 // not in the triangle's plane and meets it outside); the segment misses it
@@ -125,6 +125,11 @@ bool certainly_opposite(const Point3& p, const Point3& q, const Point3& r, const
 // the ends are strictly on both sides and the line passes every side on
 // the same hand (or on one).
 int certain_segment_meets(const Point3& a, const Point3& b, const Point3& c, const Point3& p, const Point3& q) {
+  // Disjoint boxes first (exact, and the common case in a fan).
+  const auto apart = [](double a0, double a1, double a2, double p0, double p1) {
+    return std::max(p0, p1) < std::min({a0, a1, a2}) || std::min(p0, p1) > std::max({a0, a1, a2});
+  };
+  if (apart(a.x, b.x, c.x, p.x, q.x) || apart(a.y, b.y, c.y, p.y, q.y) || apart(a.z, b.z, c.z, p.z, q.z)) return 0;
   const int sp = certain_orientation(a, b, c, p), sq = certain_orientation(a, b, c, q);
   if (sp != k_unknown && sp != 0 && sp == sq) return 0;
   const int o[3] = {certain_orientation(p, q, a, b), certain_orientation(p, q, b, c), certain_orientation(p, q, c, a)};
@@ -275,20 +280,24 @@ void for_each_box_pair(const TriangleMesh& mesh, Usable&& usable, const std::vec
   const auto index = [&](int k, double x, std::size_t count) {
     return std::min(count - 1, static_cast<std::size_t>(std::max(0.0, (x - extent_lo[k]) * per_cell)));
   };
+  // Each box's cells, computed once.
   struct Span {
-    std::size_t x0, x1, y0, y1, z0, z1;
+    std::uint32_t lo[3], hi[3];
   };
-  const auto span = [&](const Box& b) {
-    return Span{index(0, b.lo[0], nx), index(0, b.hi[0], nx), index(1, b.lo[1], ny),
-                index(1, b.hi[1], ny), index(2, b.lo[2], nz), index(2, b.hi[2], nz)};
-  };
+  thread_local std::vector<Span> spans;
   thread_local std::vector<std::uint32_t> start, items, fill;
+  spans.resize(boxes.size());
   start.assign(nx * ny * nz + 1, 0);
-  for (const Box& b : boxes) {
-    const Span s = span(b);
-    for (std::size_t z = s.z0; z <= s.z1; ++z)
-      for (std::size_t y = s.y0; y <= s.y1; ++y)
-        for (std::size_t x = s.x0; x <= s.x1; ++x) ++start[(z * ny + y) * nx + x + 1];
+  for (std::size_t i = 0; i < boxes.size(); ++i) {
+    Span& s = spans[i];
+    for (int k = 0; k < 3; ++k) {
+      const std::size_t count = k == 0 ? nx : k == 1 ? ny : nz;
+      s.lo[k] = static_cast<std::uint32_t>(index(k, boxes[i].lo[k], count));
+      s.hi[k] = static_cast<std::uint32_t>(index(k, boxes[i].hi[k], count));
+    }
+    for (std::size_t z = s.lo[2]; z <= s.hi[2]; ++z)
+      for (std::size_t y = s.lo[1]; y <= s.hi[1]; ++y)
+        for (std::size_t x = s.lo[0]; x <= s.hi[0]; ++x) ++start[(z * ny + y) * nx + x + 1];
   }
   // The pairs the cells hold, counted before they are looked at.
   double crowd = 0;
@@ -300,23 +309,26 @@ void for_each_box_pair(const TriangleMesh& mesh, Usable&& usable, const std::vec
     items.resize(start.back());
     fill.assign(start.begin(), start.end() - 1);
     for (std::uint32_t i = 0; i < boxes.size(); ++i) {
-      const Span s = span(boxes[i]);
-      for (std::size_t z = s.z0; z <= s.z1; ++z)
-        for (std::size_t y = s.y0; y <= s.y1; ++y)
-          for (std::size_t x = s.x0; x <= s.x1; ++x) items[fill[(z * ny + y) * nx + x]++] = i;
+      const Span& s = spans[i];
+      for (std::size_t z = s.lo[2]; z <= s.hi[2]; ++z)
+        for (std::size_t y = s.lo[1]; y <= s.hi[1]; ++y)
+          for (std::size_t x = s.lo[0]; x <= s.hi[0]; ++x) items[fill[(z * ny + y) * nx + x]++] = i;
     }
     for (std::size_t c = 0; c + 1 < start.size(); ++c)
       for (std::uint32_t p = start[c]; p < start[c + 1]; ++p) {
         const Box& bi = boxes[items[p]];
+        const Span& si = spans[items[p]];
         for (std::uint32_t q = p + 1; q < start[c + 1]; ++q) {
           const Box& bj = boxes[items[q]];
           if (!bi.among && !bj.among) continue;
           if (!(bi.lo[0] <= bj.hi[0] && bj.lo[0] <= bi.hi[0] && bi.lo[1] <= bj.hi[1] && bj.lo[1] <= bi.hi[1] &&
                 bi.lo[2] <= bj.hi[2] && bj.lo[2] <= bi.hi[2]))
             continue;
-          const std::size_t corner = (index(2, std::max(bi.lo[2], bj.lo[2]), nz) * ny +
-                                      index(1, std::max(bi.lo[1], bj.lo[1]), ny)) * nx +
-                                     index(0, std::max(bi.lo[0], bj.lo[0]), nx);
+          // The cell of the common part's low corner: the larger of the two
+          // boxes' low cells (index is monotonic).
+          const Span& sj = spans[items[q]];
+          const std::size_t corner = (std::max(si.lo[2], sj.lo[2]) * ny + std::max(si.lo[1], sj.lo[1])) * nx +
+                                     std::max(si.lo[0], sj.lo[0]);
           if (corner == c) test(bi.triangle, bj.triangle);
         }
       }
