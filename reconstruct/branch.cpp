@@ -331,18 +331,63 @@ bool emit_step(const Step& s, const Gap* gap, SlabMesh& out) {
 
 }  // namespace
 
+namespace {
+
+// Counts distinct 64-bit keys: open addressing in a table reused between
+// calls (a node-based set allocated once per key, which cost most of an
+// Euler characteristic).
+class DistinctKeys {
+ public:
+  void reset(std::size_t expected) {
+    std::size_t size = 16;
+    while (size < 2 * expected) size *= 2;
+    slots_.assign(size, k_empty);
+    shift_ = 64;
+    for (std::size_t s = size; s > 1; s /= 2) --shift_;
+    count_ = 0;
+    has_empty_key_ = false;
+  }
+  void insert(std::uint64_t key) {
+    if (key == k_empty) {
+      count_ += !has_empty_key_;
+      has_empty_key_ = true;
+      return;
+    }
+    const std::size_t mask = slots_.size() - 1;
+    for (std::size_t h = static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ull) >> shift_);; h = (h + 1) & mask) {
+      if (slots_[h] == key) return;
+      if (slots_[h] == k_empty) {
+        slots_[h] = key;
+        ++count_;
+        return;
+      }
+    }
+  }
+  std::size_t count() const { return count_; }
+
+ private:
+  static constexpr std::uint64_t k_empty = ~std::uint64_t{0};
+  std::vector<std::uint64_t> slots_;
+  unsigned shift_ = 60;
+  std::size_t count_ = 0;
+  bool has_empty_key_ = false;
+};
+
+}  // namespace
+
 long euler_characteristic(const SlabMesh& mesh, std::size_t first_triangle) {
-  std::unordered_set<VertexRef> vertices;
-  std::unordered_set<std::uint64_t> edges;
+  thread_local DistinctKeys vertices, edges;
+  const std::size_t corners = 3 * (mesh.triangles.size() - std::min(first_triangle, mesh.triangles.size()));
+  vertices.reset(corners);
+  edges.reset(corners);
   for (std::size_t t = first_triangle; t < mesh.triangles.size(); ++t)
     for (std::size_t k = 0; k < 3; ++k) {
       vertices.insert(mesh.triangles[t][k]);
       edges.insert(edge_key(mesh.triangles[t][k], mesh.triangles[t][(k + 1) % 3]));
     }
-  return static_cast<long>(vertices.size()) - static_cast<long>(edges.size()) +
+  return static_cast<long>(vertices.count()) - static_cast<long>(edges.count()) +
          static_cast<long>(mesh.triangles.size() - first_triangle);
 }
-
 
 BranchResult build_branch(const Level& lower, const std::vector<std::size_t>& lower_contours,
                           const std::vector<std::uint32_t>& lower_base, const Level& upper,
