@@ -154,16 +154,23 @@ std::vector<std::size_t> input_indices(const Level& level, const std::vector<std
 }
 
 std::size_t non_manifold_own_edges(const SlabMesh& mesh, std::size_t first_triangle) {
-  std::unordered_map<std::uint64_t, int> uses;
+  // The edges between own vertices, sorted: a run of one key is its uses
+  // (a sort of a reused buffer costs less than a node per edge).
+  thread_local std::vector<std::uint64_t> keys;
+  keys.clear();
   for (std::size_t t = first_triangle; t < mesh.triangles.size(); ++t)
     for (int k = 0; k < 3; ++k) {
       VertexRef a = mesh.triangles[t][static_cast<std::size_t>(k)], b = mesh.triangles[t][static_cast<std::size_t>((k + 1) % 3)];
       if (tag_of(a) != k_own_vertex || tag_of(b) != k_own_vertex) continue;
       if (a > b) std::swap(a, b);
-      ++uses[(static_cast<std::uint64_t>(a) << 32) | b];
+      keys.push_back((static_cast<std::uint64_t>(a) << 32) | b);
     }
+  std::sort(keys.begin(), keys.end());
   std::size_t bad = 0;
-  for (const auto& [edge, count] : uses) bad += count != 2;
+  for (std::size_t i = 0, j = 0; i < keys.size(); i = j) {
+    while (j < keys.size() && keys[j] == keys[i]) ++j;
+    bad += j - i != 2;
+  }
   return bad;
 }
 
