@@ -985,6 +985,7 @@ void drop_unreferenced_vertices(TriangleMesh& mesh) {
   std::vector<std::uint32_t> renumbered(mesh.vertices.size(), k_unused);
   for (const auto& t : mesh.triangles)
     for (std::uint32_t v : t) renumbered[v] = 0;
+  if (std::find(renumbered.begin(), renumbered.end(), k_unused) == renumbered.end()) return;  // the usual case
   std::uint32_t kept = 0;
   for (std::size_t v = 0; v < mesh.vertices.size(); ++v) {
     if (renumbered[v] == k_unused) continue;
@@ -1033,11 +1034,10 @@ TriangleMesh assemble_mesh(const SkinMeshSnapshot& snapshot) {
     const std::uint32_t base = offset.at(cap.level);
     for (const auto& t : cap.triangles) mesh.triangles.push_back({base + t[0], base + t[1], base + t[2]});
   }
-  // A filled cavity takes the points of its hole contours out with its
-  // triangles: the mesh keeps no vertex that no triangle uses.
-  if (std::any_of(snapshot.slabs.begin(), snapshot.slabs.end(),
-                  [](const auto& slab) { return slab.dropped && !slab.dropped->empty(); }))
-    drop_unreferenced_vertices(mesh);
+  // The mesh keeps no vertex that no triangle uses: the points of a filled
+  // cavity's hole contours, and those of a sliver contour a branch's gap
+  // leaves out (rotor_small at 30 levels: two of 3 points, 1 mm across).
+  drop_unreferenced_vertices(mesh);
   return mesh;
 }
 

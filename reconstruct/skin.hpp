@@ -97,13 +97,13 @@ struct SkinMeshSnapshot {
   std::vector<std::shared_ptr<const LevelVertices>> levels;  ///< by increasing z
   std::vector<Slab> slabs;                                   ///< by increasing z
   std::vector<Cap> caps;                                     ///< the two end caps once finished
-  std::size_t vertex_count() const;  ///< before the points of filled cavities are dropped: at least the mesh's
+  std::size_t vertex_count() const;  ///< before unused points are dropped: at least the mesh's
   std::size_t triangle_count() const;
 };
 
 /// The snapshot as one mesh: the same vertices and triangles, in the same
 /// order, as Skin::mesh() gave when the snapshot was taken; no vertex that
-/// no triangle uses (a filled cavity's points are dropped). O(total).
+/// no triangle uses (a filled cavity's points, for one, are dropped). O(total).
 TriangleMesh assemble_mesh(const SkinMeshSnapshot& snapshot);
 
 /// Cavities: a hole of one level (or a few) that no hole of the levels
