@@ -329,10 +329,6 @@ bool emit_step(const Step& s, const Gap* gap, SlabMesh& out) {
   return true;
 }
 
-}  // namespace
-
-namespace {
-
 // Counts distinct 64-bit keys: open addressing in a table reused between
 // calls (a node-based set allocated once per key, which cost most of an
 // Euler characteristic).

@@ -61,6 +61,16 @@ struct EdgeUse {
 
 constexpr int k_unknown = 2;
 
+// The sign of a rounded determinant `det` whose error is at most `bound`
+// times `magnitude` (the sum of its terms' absolute values), else k_unknown;
+// tiny magnitudes, where underflow could void the bound, are unknown too.
+inline int certain_sign(double det, double magnitude, double bound) {
+  if (!(magnitude > 1e-250)) return k_unknown;
+  if (det > bound * magnitude) return 1;
+  if (-det > bound * magnitude) return -1;
+  return k_unknown;
+}
+
 // The sign of the orientation of (a, b, c, d) when floating point settles
 // it, else k_unknown (the caller decides exactly). Four points in one
 // coordinate plane (a level: same z) are coplanar, exactly 0. Otherwise the
@@ -84,11 +94,7 @@ int certain_orientation(const Point3& a, const Point3& b, const Point3& c, const
                            (std::abs(cdxady) + std::abs(adxcdy)) * std::abs(bdz) +
                            (std::abs(adxbdy) + std::abs(bdxady)) * std::abs(cdz);
   constexpr double eps = std::numeric_limits<double>::epsilon() / 2;
-  constexpr double bound = (7.0 + 56.0 * eps) * eps;
-  if (!(permanent > 1e-250)) return k_unknown;
-  if (det > bound * permanent) return 1;
-  if (-det > bound * permanent) return -1;
-  return k_unknown;
+  return certain_sign(det, permanent, (7.0 + 56.0 * eps) * eps);
 }
 
 // The same for three points of a plane (Shewchuk's orient2d, first stage).
@@ -96,11 +102,7 @@ int certain_orientation(double px, double py, double qx, double qy, double rx, d
   const double left = (px - rx) * (qy - ry), right = (py - ry) * (qx - rx);
   const double det = left - right, sum = std::abs(left) + std::abs(right);
   constexpr double eps = std::numeric_limits<double>::epsilon() / 2;
-  constexpr double bound = (3.0 + 16.0 * eps) * eps;
-  if (!(sum > 1e-250)) return k_unknown;
-  if (det > bound * sum) return 1;
-  if (-det > bound * sum) return -1;
-  return k_unknown;
+  return certain_sign(det, sum, (3.0 + 16.0 * eps) * eps);
 }
 
 // Whether r and s lie strictly on opposite sides of the line pq in some
