@@ -4,7 +4,7 @@
 // imports it). Run: node --test tests/protocol/view/ply_test.mjs
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { fetchSkin, readSkinPly } from '../../../protocol/view/ply.js';
+import { fetchSkin, readSkinPly, SkinPlyReader } from '../../../protocol/view/ply.js';
 
 // laminad's layout (reconstruct/mesh_io.cpp): float x y z, uchar count, int indices.
 function ply(vertices, faces, { extraHeader = '', vertexProps = ['float x', 'float y', 'float z'], count = 3 } = {}) {
@@ -85,6 +85,11 @@ test('fetchSkin: the skin, its revision, and what it could not get', async () =>
     if (request.url === '/mesh') response.writeHead(200, { 'X-Lamina-Revision': '7' }).end(body);
     else if (request.url === '/ascii') response.writeHead(200, { 'X-Lamina-Revision': '8' }).end('ply\nformat ascii 1.0\nend_header\n');
     else if (request.url === '/none') response.writeHead(404).end();
+    else if (request.url === '/pieces') {   // chunked, no Content-Length, in three writes
+      response.writeHead(200, { 'X-Lamina-Revision': '9' });
+      response.write(body.subarray(0, 50));
+      setTimeout(() => { response.write(body.subarray(50, 170)); setTimeout(() => response.end(body.subarray(170)), 20); }, 20);
+    }
     else response.writeHead(500).end();
   });
   await new Promise((resolve) => server.listen(0, '127.0.0.1', resolve));
@@ -94,6 +99,10 @@ test('fetchSkin: the skin, its revision, and what it could not get', async () =>
     assert.equal(skin.revision, 7);
     assert.deepEqual(Array.from(skin.index), tetraFaces.flat());
     assert.ok(skin.fetchedAt <= skin.parsedAt);
+    const pieces = await fetchSkin(`${base}/pieces`, 'good');
+    assert.equal(pieces.revision, 9);
+    assert.deepEqual(Array.from(pieces.position), tetra.flat());
+    assert.deepEqual(Array.from(pieces.index), tetraFaces.flat());
     const other = await fetchSkin(`${base}/ascii`, 'good');
     assert.equal(other.revision, 8);
     assert.ok(other.body instanceof ArrayBuffer && !other.position);
@@ -103,4 +112,64 @@ test('fetchSkin: the skin, its revision, and what it could not get', async () =>
   } finally {
     server.close();
   }
+});
+
+// The reader as fetchSkin uses it: the file in pieces, split anywhere
+// (inside the header, a vertex, a face), read the same as in one piece.
+function inPieces(buffer, sizes) {
+  const bytes = new Uint8Array(buffer);
+  const pieces = [];
+  for (let at = 0, k = 0; at < bytes.length; k++) {
+    const size = Math.max(1, sizes[k % sizes.length]);
+    pieces.push(bytes.slice(at, at + size));
+    at += size;
+  }
+  return pieces;
+}
+function readInPieces(buffer, sizes, expectedBytes = 0) {
+  const reader = new SkinPlyReader(expectedBytes);
+  for (const piece of inPieces(buffer, sizes)) reader.push(piece);
+  return reader;
+}
+
+test('a skin read in pieces as it arrives is the skin read whole', () => {
+  // A grid big enough that pieces end in every part of the file.
+  const vertices = [];
+  const faces = [];
+  for (let j = 0; j < 12; j++) for (let i = 0; i < 12; i++) vertices.push([i * 1.5, j * 0.25, Math.sin(i + j)]);
+  for (let j = 0; j < 11; j++) for (let i = 0; i < 11; i++) {
+    const a = 12 * j + i;
+    faces.push([a, a + 1, a + 13], [a, a + 13, a + 12]);
+  }
+  const whole = ply(vertices, faces);
+  const expected = readSkinPly(whole);
+  assert.equal(expected.index.length, faces.length * 3);
+  for (const sizes of [[1], [7], [13, 1, 64], [4096], [100000]]) {
+    for (const hint of [0, whole.byteLength, 10]) {   // no Content-Length, the right one, a wrong one
+      const skin = readInPieces(whole, sizes, hint).finish();
+      assert.deepEqual(skin.position, expected.position, `pieces ${sizes}, hint ${hint}`);
+      assert.deepEqual(skin.index, expected.index, `pieces ${sizes}, hint ${hint}`);
+    }
+  }
+});
+
+test('in pieces too, a file laminad did not write is handed back whole for PLYLoader', () => {
+  const ascii = new TextEncoder().encode('ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n1\n').buffer;
+  const reader = readInPieces(ascii, [3]);
+  assert.equal(reader.finish(), null);
+  assert.deepEqual(new Uint8Array(reader.body()), new Uint8Array(ascii));
+  // No end_header in the first 4096 bytes: not laminad's, however long it is.
+  const noHeader = new Uint8Array(10000).fill(0x61).buffer;
+  const long = readInPieces(noHeader, [1000]);
+  assert.equal(long.finish(), null);
+  assert.equal(long.body().byteLength, 10000);
+});
+
+test('in pieces, a broken face is refused when it arrives, and a short body at the end', () => {
+  const reader = new SkinPlyReader();
+  const pieces = inPieces(ply(tetra, [[0, 1, 2], [0, 1, 9]]), [40]);
+  assert.throws(() => { for (const piece of pieces) reader.push(piece); }, /face 1 names vertex 9 of 4/);
+  const whole = ply(tetra, tetraFaces);
+  const short = readInPieces(whole.slice(0, whole.byteLength - 13), [5]);
+  assert.throws(() => short.finish(), /shorter than its header says \(4 vertices and 4 faces declared, 4 and 3 received\)/);
 });
