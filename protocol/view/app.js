@@ -14,6 +14,8 @@ const view = {
   revision: 0,          // revision of the mesh drawn
   triangles: 0,         // triangles of the mesh drawn
   lastSeq: 0,           // last event sequence number seen
+  missedEvents: 0,      // events the stream skipped (then everything is fetched again)
+  eventConnections: 0,  // event streams opened (the first, then one per reconnect)
   role: null,           // 'viewer' | 'operator' once known
   lastUpdateMs: null,   // mesh event -> the GPU finished the frame that draws the new mesh, ms
   lastUpdatePhases: null,  // where lastUpdateMs went (see loadMesh)
@@ -369,7 +371,7 @@ function connectEvents() {
   // Sec-WebSocket-Protocol as "bearer.<token>" beside "lamina.events.v1".
   socket = new WebSocket(`${scheme}://${location.host}/api/v1/events${since}`,
                          ['lamina.events.v1', `bearer.${token}`]);
-  socket.onopen = () => { backoffMs = 500; };
+  socket.onopen = () => { backoffMs = 500; view.eventConnections += 1; };
   socket.onmessage = (event) => onEvent(JSON.parse(event.data));
   socket.onclose = (event) => {
     socket = null;
@@ -379,7 +381,26 @@ function connectEvents() {
   };
 }
 function onEvent(event) {
-  if (typeof event.seq === 'number') view.lastSeq = event.seq;
+  if (event.type === 'resync') {
+    // What was missed is no longer in laminad's history: fetch everything
+    // again and follow from its latest event.
+    if (Number.isSafeInteger(event.latest)) view.lastSeq = event.latest;
+    refreshAll().catch(onError);
+    return;
+  }
+  if (typeof event.seq === 'number') {
+    if (event.seq <= view.lastSeq) return;   // seen already
+    // One stream numbers its events without gaps, and a reconnect with
+    // ?since=N starts at N+1 (or is a resync). A gap means events were lost
+    // on the way: the page fetches everything again rather than show a
+    // scan that is not the daemon's.
+    if (view.lastSeq > 0 && event.seq > view.lastSeq + 1) {
+      view.missedEvents += event.seq - view.lastSeq - 1;
+      message(`events ${view.lastSeq + 1} to ${event.seq - 1} were missed; reloading the scan`, 'warning');
+      refreshAll().catch(onError);
+    }
+    view.lastSeq = event.seq;
+  }
   switch (event.type) {
     case 'state': $('state').textContent = event.state; refreshStatus().catch(onError); break;
     case 'level_started': if (event.z !== undefined) message(`level z=${Number(event.z).toFixed(3)} started`); break;
@@ -394,7 +415,6 @@ function onEvent(event) {
     case 'stylus':
       if (Array.isArray(event.position)) { stylus.position.set(...event.position); stylus.visible = true; invalidate(); }
       break;
-    case 'resync': refreshAll(); break;
     default: break;
   }
 }

@@ -190,6 +190,34 @@ try {
   check('levels-done grows while the scan runs', later > first, `${first} -> ${later}`);
   await page.locator('#viewport canvas').screenshot({ path: join(outDir, 'live-view-scanning.png') });
 
+  // ---- the event stream cut mid-scan (both TCP connections, no close
+  // frame): the page reconnects with ?since=N, N the last event it saw, and
+  // follows on with no event missed.
+  const proxyJson = async (path, options) => (await fetch(new URL(path, pageBase), options)).json();
+  const upgradesBefore = (await proxyJson('/__proxy/upgrades')).length;
+  const seqBefore = await page.evaluate(() => window.lamina.lastSeq);
+  const { dropped } = await proxyJson('/__proxy/drop-events', { method: 'POST' });
+  const reconnect = await until('the page to reconnect its event stream',
+                                async () => (await proxyJson('/__proxy/upgrades'))[upgradesBefore], 20000);
+  const since = Number(new URL(reconnect, pageBase).searchParams.get('since'));
+  check('a dropped event stream is resumed with ?since=N', dropped === 1 && since > 0 && since >= seqBefore,
+        `${dropped} stream dropped; last event seen before the drop ${seqBefore}; reconnected to ${reconnect}`);
+  const seqAfter = await until('an event after the reconnect', async () => {
+    const seq = await page.evaluate(() => window.lamina.lastSeq);
+    return seq > since && seq;
+  }, 120000);
+  const missed = await page.evaluate(() => window.lamina.missedEvents);
+  check('after the reconnect events follow on, none missed', missed === 0 && seqAfter > since,
+        `events ${since + 1}..${seqAfter} received, ${missed} missed`);
+  // Cut again, and this time the new stream loses its first 2 events on the
+  // way: the page must see the gap, say so and fetch the scan again.
+  await proxyJson('/__proxy/drop-events?lose=2', { method: 'POST' });
+  const seen = await until('the page to see the gap', async () => (await page.evaluate(() => window.lamina.missedEvents)) || 0, 120000)
+    .catch(() => 0);
+  const warned = await page.locator('#messages').innerText();
+  check('events lost on the way are noticed and the scan fetched again', seen === 2 && /were missed; reloading the scan/.test(warned),
+        `${seen} missed; messages: ${warned.split('\n').find((l) => /missed/.test(l)) || 'no warning'}`);
+
   await until('the scan to finish', async () => (await text('state')) === 'done', 300000);
   const status = await (await api('/api/v1/status', viewerToken)).json();
   await until('the page to draw the last revision', async () => Number(await text('revision')) === status.mesh_revision, 30000);
