@@ -261,6 +261,11 @@ void ScanRecord::set_device(const std::string& device_state, std::optional<std::
   if (position) device_position_ = position;
 }
 
+void ScanRecord::set_stylus(const std::array<double, 3>& position) {
+  std::lock_guard lock(mutex_);
+  device_position_ = position;
+}
+
 void ScanRecord::set_machine_time(double elapsed_s, std::optional<double> remaining_s) {
   std::lock_guard lock(mutex_);
   machine_time_s_ = elapsed_s;

@@ -57,6 +57,8 @@ public:
   /// refused_levels, so a mesh without it never passes for a whole one.
   void level_refused(double z, const std::string& reason);
   void set_device(const std::string& device_state, std::optional<std::array<double, 3>> position);
+  /// Where the stylus is (status `device_position`), told on every move and probe.
+  void set_stylus(const std::array<double, 3>& position);
   void set_machine_time(double elapsed_s, std::optional<double> remaining_s);
   /// One measuring probe move (a table) or one take-point press (an arm).
   void count_probe(bool touched);

@@ -322,9 +322,11 @@ bool ScanSession::fault(Run& run, const drivers::Error& raised) {
 }
 
 StylusMotion& ScanSession::motion(Run& run) {
-  if (!run.motion)
+  if (!run.motion) {
     run.motion = std::make_unique<StylusMotion>(*parts_.device, config_.machine.clearance_z,
                                                 config_.machine.travel_feed_mm_per_min);
+    run.motion->on_position([record = parts_.record](const drivers::Vec3& p) { record->set_stylus({p.x, p.y, p.z}); });
+  }
   return *run.motion;
 }
 
@@ -535,6 +537,10 @@ bool ScanSession::take_trace(Run& run, Level& level, const Trace& trace, double 
   }
   for (const auto& record : records) level.hits.push_back(std::get<journal::Hit>(record));
   for (std::size_t i = 0; i < trace.points.size(); ++i) parts_.record->count_probe(true);
+  if (!trace.points.empty()) {
+    const auto& last = trace.points.back();  // where the operator's stylus was last
+    parts_.record->set_stylus({last.x, last.y, last.z});
+  }
   if (off_plane > 0) {
     char text[256];
     std::snprintf(text, sizeof text, "level z=%.3f: %zu traced point(s) more than %.2f mm off the plane: ignored",
@@ -750,7 +756,10 @@ void ScanSession::run_scan(Run& run) {
     set_state(ScanState::homing);
     while (true) {
       auto homed = drivers::wait<drivers::Vec3>([&](auto handler) { parts_.device->home(handler); });
-      if (homed) break;
+      if (homed) {
+        parts_.record->set_stylus({homed->x, homed->y, homed->z});
+        break;
+      }
       if (!fault(run, homed.error())) break;
     }
   }

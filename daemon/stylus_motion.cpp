@@ -42,12 +42,16 @@ bool StylusMotion::in_descent_column(const Vec3& p) const {
 
 Result<Vec3> StylusMotion::move(const Vec3& to) {
   auto r = drivers::wait<Vec3>([&](auto handler) { device_.move_to(to, travel_feed_, handler); });
-  if (r) reached(*r);
+  if (r) {
+    saw(*r);
+    reached(*r);
+  }
   return r;
 }
 
 Result<ProbeOutcome> StylusMotion::probe(const Vec3& to, double feed_mm_per_min) {
   auto r = drivers::wait<ProbeOutcome>([&](auto handler) { device_.probe(to, feed_mm_per_min, handler); });
+  if (r) saw(r->position);
   if (r && !r->touched) reached(r->position);
   return r;
 }
@@ -57,6 +61,7 @@ Result<ProbeOutcome> StylusMotion::guarded(const Vec3& to, double feed_mm_per_mi
   if (trail_.empty()) {  // where the scan began: ask, so a touch can back off to it
     auto status = drivers::wait<drivers::DeviceStatus>([&](auto handler) { device_.query_status(handler); });
     if (!status) return status.error();
+    saw(status->position);
     reached(status->position);
   }
   const Vec3 from = trail_.back();
@@ -72,6 +77,7 @@ Result<void> StylusMotion::rise(double z) {
   auto status = drivers::wait<drivers::DeviceStatus>([&](auto handler) { device_.query_status(handler); });
   if (!status) return status.error();
   const Vec3 p = status->position;
+  saw(p);
   if (p.z >= z - 1e-6) return {};
   if (trail_.empty()) reached(p);
   Vec3 up = p;
@@ -103,6 +109,7 @@ Result<void> StylusMotion::retrace() {
   for (const auto& p : way) {
     auto r = drivers::wait<Vec3>([&](auto handler) { device_.move_to(p, travel_feed_, handler); });
     if (!r) return r.error();
+    saw(*r);
   }
   trail_.assign(1, way.back());
   return {};

@@ -23,6 +23,7 @@
 // caller backs off with move() and those positions are.
 
 #include <cstddef>
+#include <functional>
 #include <vector>
 
 #include "drivers/device.hpp"
@@ -43,12 +44,19 @@ public:
   drivers::Result<void> retrace();
   /// The position is not known any more (a new scan, a restart): the trail starts again.
   void forget() { trail_.clear(); }
+  /// Told every position the machine reports while this moves it: where a
+  /// move ended, where a probe touched or stopped, a status asked for (the
+  /// scan's status shows the stylus from it).
+  void on_position(std::function<void(const drivers::Vec3&)> observer) { observer_ = std::move(observer); }
 
   std::size_t guarded_moves() const noexcept { return guarded_; }
   std::size_t retraces() const noexcept { return retraces_; }
 
 private:
   void reached(const drivers::Vec3& p);
+  void saw(const drivers::Vec3& p) const {
+    if (observer_) observer_(p);
+  }
   bool in_descent_column(const drivers::Vec3& p) const;
 
   drivers::Device& device_;
@@ -56,6 +64,7 @@ private:
   double travel_feed_;
   std::vector<drivers::Vec3> trail_;  ///< trail_[0] at clearance height when not empty
   std::size_t guarded_ = 0, retraces_ = 0;
+  std::function<void(const drivers::Vec3&)> observer_;
 };
 
 }  // namespace lamina::daemon

@@ -204,6 +204,14 @@ TEST_P(ScanSessionStrategyTest, ScansASphereIntoAClosedGenusZeroSkin) {
   EXPECT_GT(*machine_s, 60.0);
   EXPECT_NEAR(probing["elapsed_s"].get<double>(), *machine_s, 1e-6 * *machine_s);
   EXPECT_NEAR(status.extra["machine_time_s"].get<double>(), *machine_s, 1e-6 * *machine_s);
+  // The status shows the stylus where the machine has it.
+  auto machine = drivers::wait<drivers::DeviceStatus>([&](auto h) { device_->query_status(h); });
+  ASSERT_TRUE(machine);
+  ASSERT_TRUE(status.extra.contains("device_position")) << status.extra.dump();
+  const auto shown = status.extra["device_position"].get<std::array<double, 3>>();
+  EXPECT_NEAR(shown[0], machine->position.x, 1e-9);
+  EXPECT_NEAR(shown[1], machine->position.y, 1e-9);
+  EXPECT_NEAR(shown[2], machine->position.z, 1e-9);
   auto mesh = record_->mesh();
   ASSERT_TRUE(mesh);
   const auto check = expect_closed_skin(0);
@@ -551,6 +559,16 @@ TEST_F(ScanSessionTest, TracesASphereWithTheArmIntoAClosedSkin) {
   for (const auto& r : journal->records) hits += std::holds_alternative<journal::Hit>(r);
   EXPECT_EQ(hits, status.hits);
   EXPECT_GT(hits, 10u * 20u);
+  // The stylus is shown where the operator's last traced point was.
+  const journal::Hit* last = nullptr;
+  for (const auto& r : journal->records)
+    if (const auto* hit = std::get_if<journal::Hit>(&r)) last = hit;
+  ASSERT_TRUE(last);
+  ASSERT_TRUE(status.extra.contains("device_position")) << status.extra.dump();
+  const auto shown = status.extra["device_position"].get<std::array<double, 3>>();
+  EXPECT_DOUBLE_EQ(shown[0], last->position.x);
+  EXPECT_DOUBLE_EQ(shown[1], last->position.y);
+  EXPECT_DOUBLE_EQ(shown[2], last->position.z);
 }
 
 TEST_F(ScanSessionTest, AnArmOperatorWhoSkipsLevelsLeavesThemOutAndTheRestIsUsed) {

@@ -9,6 +9,7 @@
 
 #include <cmath>
 #include <thread>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -131,6 +132,29 @@ TEST_F(StylusMotionTest, AMissIsOnTheTrailAndTheRetraceEndsAtClearance) {
   const Vec3 p = position();
   EXPECT_NEAR(p.x, 250, 1e-6);
   EXPECT_NEAR(p.z, 120, 1e-6);
+}
+
+TEST_F(StylusMotionTest, TellsEveryPositionTheMachineReports) {
+  StylusMotion stylus(*device_, 120, 3000);
+  std::vector<Vec3> seen;
+  stylus.on_position([&](const Vec3& p) { seen.push_back(p); });
+  ASSERT_TRUE(stylus.move({250, 150, 120}));
+  ASSERT_TRUE(stylus.move({250, 150, 10}));
+  auto touched = stylus.guarded({150, 150, 10}, 300);  // into the lower half: a touch, then back off
+  ASSERT_TRUE(touched);
+  ASSERT_TRUE(touched->touched);
+  ASSERT_TRUE(stylus.rise(120));
+  // Each move's end, the touch itself, the back-off, the status rise() asks
+  // for and its way up; the last is where the machine stands.
+  ASSERT_EQ(seen.size(), 6u);
+  EXPECT_NEAR(seen[1].z, 10, 1e-6);
+  EXPECT_NEAR(seen[2].x, touched->position.x, 1e-9);
+  EXPECT_LT(seen[2].x, 250);
+  EXPECT_NEAR(seen[3].x, 250, 1e-6);  // backed off to where the move started
+  const Vec3 now = position();
+  EXPECT_NEAR(seen.back().x, now.x, 1e-9);
+  EXPECT_NEAR(seen.back().y, now.y, 1e-9);
+  EXPECT_NEAR(seen.back().z, now.z, 1e-9);
 }
 
 }  // namespace
