@@ -16,6 +16,7 @@ const view = {
   lastSeq: 0,           // last event sequence number seen
   missedEvents: 0,      // events the stream skipped (then everything is fetched again)
   eventConnections: 0,  // event streams opened (the first, then one per reconnect)
+  stylus: null,         // [x, y, z] of the stylus shown, mm, once the status gives it
   role: null,           // 'viewer' | 'operator' once known
   lastUpdateMs: null,   // mesh event -> the GPU finished the frame that draws the new mesh, ms
   lastUpdatePhases: null,  // where lastUpdateMs went (see loadMesh)
@@ -212,16 +213,28 @@ function renderStatus(status) {
   const percent = planned > 0 ? Math.min(100, (100 * (status.levels_done || 0)) / planned) : 0;
   $('progress').firstElementChild.style.width = `${percent}%`;
   $('progress').setAttribute('aria-valuenow', String(Math.round(percent)));
+  view.state = status.state;
   const position = status.device_position;
-  if (Array.isArray(position) && position.length === 3) {
+  if (Array.isArray(position) && position.length === 3 && String(position) !== String(view.stylus)) {
     stylus.position.set(position[0], position[1], position[2]);
     stylus.visible = true;
+    view.stylus = position.slice();
     invalidate();
   }
   if (status.mesh_revision && status.mesh_revision !== view.revision) loadMesh();
 }
 async function refreshStatus() {
   renderStatus(await apiJson('/api/v1/status'));
+}
+// The status carries the stylus position (no event does): polled every
+// 0.5 s while the machine moves, so the stylus is seen moving, and every
+// 2 s otherwise, for the numbers.
+const MOVING_STATES = ['homing', 'scanning'];
+function pollStatus() {
+  setTimeout(async () => {
+    await refreshStatus().catch(onError);
+    pollStatus();
+  }, MOVING_STATES.includes(view.state) ? 500 : 2000);
 }
 
 // ---- mesh: fetched again only when its revision changes, fetched and read
@@ -412,9 +425,6 @@ function onEvent(event) {
     case 'refine': message(`refining: ${event.reason || `level z=${event.z}`}`, 'warning'); refreshLevelsSoon(); break;
     case 'warning': message(event.message || JSON.stringify(event), 'warning'); break;
     case 'fault': message(`fault: ${event.reason || event.message || ''}`, 'fault'); refreshStatus().catch(onError); break;
-    case 'stylus':
-      if (Array.isArray(event.position)) { stylus.position.set(...event.position); stylus.visible = true; invalidate(); }
-      break;
     default: break;
   }
 }
@@ -461,7 +471,7 @@ async function start() {
   if (!following) {
     following = true;
     connectEvents();
-    setInterval(() => refreshStatus().catch(onError), 2000);
+    pollStatus();
   }
 }
 

@@ -190,6 +190,18 @@ try {
   check('levels-done grows while the scan runs', later > first, `${first} -> ${later}`);
   await page.locator('#viewport canvas').screenshot({ path: join(outDir, 'live-view-scanning.png') });
 
+  // The stylus, shown where the status says it is, moves while the scan runs.
+  const stylusAt = () => page.evaluate(() => window.lamina.stylus);
+  const firstStylus = await until('the stylus to be shown', stylusAt, 10000).catch(() => null);
+  const movedStylus = firstStylus && await until('the stylus to move', async () => {
+    const now = await stylusAt();
+    return now && String(now) !== String(firstStylus) && now;
+  }, 10000).catch(() => null);
+  // Within the scan's region (90..210 mm in x and y), at most a clearance height over the part.
+  const inRegion = (p) => p && p[0] >= 90 - 5 && p[0] <= 210 + 5 && p[1] >= 90 - 5 && p[1] <= 210 + 5 && p[2] >= 0 && p[2] <= 200;
+  check('the stylus is shown and moves while the scan runs', inRegion(firstStylus) && inRegion(movedStylus),
+        `${JSON.stringify(firstStylus)} then ${JSON.stringify(movedStylus)}`);
+
   // ---- the event stream cut mid-scan (both TCP connections, no close
   // frame): the page reconnects with ?since=N, N the last event it saw, and
   // follows on with no event missed.
