@@ -5,6 +5,7 @@ import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 import { PLYLoader } from 'three/addons/loaders/PLYLoader.js';
 import { fetchSkin } from './ply.js';
+import { machineTime } from './format.js';
 
 const $ = (id) => document.getElementById(id);
 const TOKEN_KEY = 'lamina.token';
@@ -197,18 +198,13 @@ renderer.setAnimationLoop(() => {
 });
 
 // ---- status
-function seconds(s) {
-  if (s === undefined || s === null || !isFinite(s)) return '—';
-  const m = Math.floor(s / 60);
-  return m > 0 ? `${m} min ${Math.round(s % 60)} s` : `${s.toFixed(1)} s`;
-}
 function renderStatus(status) {
   $('state').textContent = status.state;
   $('levels-done').textContent = String(status.levels_done ?? 0);
   $('levels-planned').textContent = String(status.levels_planned ?? 0);
   $('hits').textContent = String(status.hits ?? 0);
-  $('elapsed').textContent = seconds(status.machine_time_s);
-  $('remaining').textContent = seconds(status.remaining_machine_time_s);
+  $('elapsed').textContent = machineTime(status.machine_time_s);
+  $('remaining').textContent = machineTime(status.remaining_machine_time_s);
   const planned = status.levels_planned || 0;
   const percent = planned > 0 ? Math.min(100, (100 * (status.levels_done || 0)) / planned) : 0;
   $('progress').firstElementChild.style.width = `${percent}%`;
