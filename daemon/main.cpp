@@ -106,7 +106,7 @@ int main(int argc, char** argv) {
 
   auto hub = std::make_shared<lamina::protocol::EventHub>(lamina::protocol::EventHubOptions{config.http.event_history});
   auto record = std::make_shared<ScanRecord>(hub);
-  record->set_device(opened ? "idle" : "disconnected: " + opened.error().message, std::nullopt);
+  record->set_device(opened ? "idle" : "disconnected: " + opened.error().message);
   auto session = std::make_shared<ScanSession>(
       config, ScanSessionParts{device, make_walker_factory(config), make_level_assembler(config), record, log});
   if (line.once && line.out_dir) session->set_results_dir(*line.out_dir);

@@ -255,10 +255,9 @@ void ScanRecord::level_refused(double z, const std::string& reason) {
   warning(text + reason);
 }
 
-void ScanRecord::set_device(const std::string& device_state, std::optional<std::array<double, 3>> position) {
+void ScanRecord::set_device(const std::string& device_state) {
   std::lock_guard lock(mutex_);
   status_.device_state = device_state;
-  if (position) device_position_ = position;
 }
 
 void ScanRecord::set_stylus(const std::array<double, 3>& position) {

@@ -56,7 +56,7 @@ public:
   /// skin refused its contours): a warning, and an entry of the report's
   /// refused_levels, so a mesh without it never passes for a whole one.
   void level_refused(double z, const std::string& reason);
-  void set_device(const std::string& device_state, std::optional<std::array<double, 3>> position);
+  void set_device(const std::string& device_state);
   /// Where the stylus is (status `device_position`), told on every move and probe.
   void set_stylus(const std::array<double, 3>& position);
   void set_machine_time(double elapsed_s, std::optional<double> remaining_s);

@@ -16,7 +16,6 @@ const view = {
   triangles: 0,         // triangles of the mesh drawn
   lastSeq: 0,           // last event sequence number seen
   missedEvents: 0,      // events the stream skipped (then everything is fetched again)
-  eventConnections: 0,  // event streams opened (the first, then one per reconnect)
   stylus: null,         // [x, y, z] of the stylus shown, mm, once the status gives it
   role: null,           // 'viewer' | 'operator' once known
   lastUpdateMs: null,   // mesh event -> the GPU finished the frame that draws the new mesh, ms
@@ -28,6 +27,10 @@ const view = {
 window.lamina = view;
 /// Fetch and draw the mesh now, timing it like a mesh event (used by the browser test).
 view.reload = async () => { meshEventAt = performance.now(); await loadMesh(); await view.drawn; };
+/// Draw the scene again, unchanged: ms until the GPU finished that frame,
+/// the wait for the next animation frame included (the browser test's cost
+/// of one frame of a mesh already uploaded).
+view.redraw = async () => { const from = performance.now(); return (await whenDrawn()) - from; };
 
 // ---- token: from the URL fragment (never sent to the server), kept for this tab only
 function takeToken() {
@@ -380,7 +383,7 @@ function connectEvents() {
   // Sec-WebSocket-Protocol as "bearer.<token>" beside "lamina.events.v1".
   socket = new WebSocket(`${scheme}://${location.host}/api/v1/events${since}`,
                          ['lamina.events.v1', `bearer.${token}`]);
-  socket.onopen = () => { backoffMs = 500; view.eventConnections += 1; };
+  socket.onopen = () => { backoffMs = 500; };
   socket.onmessage = (event) => onEvent(JSON.parse(event.data));
   socket.onclose = (event) => {
     socket = null;

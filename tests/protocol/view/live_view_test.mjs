@@ -383,6 +383,39 @@ try {
     const info = c && c.getExtension('WEBGL_debug_renderer_info');
     return info ? c.getParameter(info.UNMASKED_RENDERER_WEBGL) : 'unknown';
   });
+  // One frame of that mesh once it is uploaded; and reading its body in the
+  // page as one arrayBuffer() against reading its stream (what ply.js does),
+  // alternating, 5 each.
+  const medianOf = (values) => values.slice().sort((a, b) => a - b)[Math.floor(values.length / 2)];
+  const redraws = [];
+  for (let i = 0; i < 7; i++) redraws.push(await page.evaluate(() => window.lamina.redraw()));
+  const reads = await page.evaluate(async () => {
+    const timed = async (read) => {
+      const from = performance.now();
+      const bytes = await read(await fetch('/api/v1/mesh?format=ply', { cache: 'no-store' }));
+      return { ms: performance.now() - from, bytes };
+    };
+    const whole = async (response) => (await response.arrayBuffer()).byteLength;
+    const streamed = async (response) => {
+      const stream = response.body.getReader();
+      for (let bytes = 0; ;) {
+        const { done, value } = await stream.read();
+        if (done) return bytes;
+        bytes += value.length;
+      }
+    };
+    const out = { whole: [], streamed: [], bytes: [] };
+    for (let i = 0; i < 5; i++) {
+      const a = await timed(whole);
+      const b = await timed(streamed);
+      out.whole.push(a.ms);
+      out.streamed.push(b.ms);
+      out.bytes.push(a.bytes, b.bytes);
+    }
+    return out;
+  });
+  check('both ways of reading the big mesh got all of it', reads.bytes.every((n) => n === reads.bytes[0] && n > 3e6),
+        `${reads.bytes[0]} bytes`);
   // An orbit of the 200,000-triangle mesh: frames drawn during a 2 s mouse drag.
   const framesBefore = await page.evaluate(() => window.lamina.frames);
   const dragStart = Date.now();
@@ -404,6 +437,9 @@ try {
     `while updating (all ${runs.length} runs, ${inputs} clicks): worst pointerdown wait ${fmt(worst('inputWait'))} ms, ` +
       `worst 5 ms timer gap ${fmt(worst('timerGap'))} ms, longest main-thread task ${fmt(worst('longTask'))} ms (${slowest.responsiveness.where})`,
     `orbit (mouse drag, ${dragSeconds.toFixed(1)} s) of the 200000-triangle mesh: ${orbitFps.toFixed(1)} frames/s`,
+    `one frame of the uploaded 200000-triangle mesh (next animation frame to GPU fence): median ${fmt(medianOf(redraws))} ms of ${redraws.map(fmt).join(', ')}`,
+    `reading its ${(reads.bytes[0] / 1e6).toFixed(1)} MB body in the page: arrayBuffer() median ${fmt(medianOf(reads.whole))} ms, ` +
+      `its stream median ${fmt(medianOf(reads.streamed))} ms (5 each, alternating)`,
     `renderer: ${gl}; canvas ${canvasSize} px; load average ${(await import('node:os')).loadavg()[0].toFixed(1)}`,
   ];
   writeFileSync(join(outDir, 'budget.txt'), lines.join('\n') + '\n');
