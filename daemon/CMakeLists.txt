@@ -11,7 +11,11 @@ lamina_add_library(lamina_daemon
     logging.cpp
     scan_parts.cpp
     scan_record.cpp
+    arm_trace.cpp
+    scan_replay.cpp
+    scan_run.cpp
     scan_session.cpp
+    table_walk.cpp
     scan_settings.cpp
     trace_stream.cpp
     service.cpp

@@ -12,6 +12,10 @@
 // the scan in state `fault` with every hit kept; `resume` clears the alarm and
 // re-probes the unfinished level. After a crash, a new session replays the
 // journal and re-probes only the unfinished level.
+//
+// Its code is split by job (daemon/scan_session_internal.hpp lists the
+// files): commands and faults, the run loop, the table walk, the arm trace,
+// and journal replay.
 
 #include <condition_variable>
 #include <filesystem>
