@@ -21,6 +21,8 @@ lamina_add_library(lamina_reconstruct
     branch.cpp
     skin.cpp
     report_json.cpp
+    inspection.cpp
+    nominal.cpp
   DEPS
     spdlog::spdlog
     nlohmann_json::nlohmann_json

@@ -20,6 +20,7 @@ lamina_add_test_binary(reconstruct
     skin_test.cpp
     degenerate_test.cpp
     report_json_test.cpp
+    nominal_test.cpp
   # lamina::cgal for mesh_check_oracle_test.cpp: CGAL's exact predicates
   # are the oracle of the floating-point filters in mesh_check.cpp.
   DEPS lamina_reconstruct nlohmann_json::nlohmann_json lamina::cgal
