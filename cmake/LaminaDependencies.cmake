@@ -32,6 +32,9 @@ target_compile_definitions(lamina_cgal INTERFACE CGAL_DISABLE_ROUNDING_MATH_CHEC
 target_compile_options(lamina_cgal INTERFACE $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>)
 add_library(lamina::cgal ALIAS lamina_cgal)
 
+# Eigen (libeigen3-dev): the inspection's best-fit solve (reconstruct/best_fit.cpp only).
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+
 if(LAMINA_TESTS)
   find_package(GTest REQUIRED)                         # libgtest-dev, libgmock-dev
 endif()

@@ -23,12 +23,17 @@ lamina_add_library(lamina_reconstruct
     report_json.cpp
     inspection.cpp
     nominal.cpp
+    best_fit.cpp
   DEPS
     spdlog::spdlog
     nlohmann_json::nlohmann_json
   PRIVATE_DEPS
     lamina::cgal
 )
+# Eigen for the best fit's solve, in that file only: the other files' compile
+# lines (and their ccache entries) stay as they were.
+get_target_property(_lamina_eigen_include Eigen3::Eigen INTERFACE_INCLUDE_DIRECTORIES)
+set_source_files_properties(best_fit.cpp PROPERTIES COMPILE_OPTIONS "-isystem;${_lamina_eigen_include}")
 
 lamina_add_executable(lamina-reconstruct
   SOURCES main.cpp
