@@ -24,6 +24,9 @@ lamina_add_library(lamina_reconstruct
     inspection.cpp
     nominal.cpp
     best_fit.cpp
+    coverage.cpp
+    inspect.cpp
+    inspection_output.cpp
   DEPS
     spdlog::spdlog
     nlohmann_json::nlohmann_json
