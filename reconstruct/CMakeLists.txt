@@ -27,6 +27,7 @@ lamina_add_library(lamina_reconstruct
     coverage.cpp
     inspect.cpp
     inspection_output.cpp
+    inspector.cpp
   DEPS
     spdlog::spdlog
     nlohmann_json::nlohmann_json

@@ -23,6 +23,7 @@ lamina_add_test_binary(reconstruct
     nominal_test.cpp
     inspect_test.cpp
     inspection_output_test.cpp
+    inspector_test.cpp
   # lamina::cgal for mesh_check_oracle_test.cpp: CGAL's exact predicates
   # are the oracle of the floating-point filters in mesh_check.cpp.
   DEPS lamina_reconstruct nlohmann_json::nlohmann_json lamina::cgal
