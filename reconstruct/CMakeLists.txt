@@ -44,6 +44,11 @@ lamina_add_executable(lamina-reconstruct
   DEPS lamina_reconstruct nlohmann_json::nlohmann_json
 )
 
+lamina_add_executable(lamina-inspect
+  SOURCES inspect_main.cpp
+  DEPS lamina_reconstruct nlohmann_json::nlohmann_json
+)
+
 # CGAL's arrangement iterators (used by the 2D booleans in likeness.cpp)
 # downcast list nodes in a way UBSan's vptr check rejects: a CGAL false
 # positive, not ours. Everything else stays fully checked.
