@@ -36,17 +36,18 @@ struct Residuals {
   std::vector<Eigen::Vector3d> g;   ///< gradient of the distance at x (unit)
 };
 
+/// `exact`: how many of the hints are already the answers under `transform`.
 void evaluate(const Nominal& nominal, const std::vector<ProbePoint>& points, const RigidTransform& transform,
-              std::vector<ClosestPoint>& hints, Residuals& r) {
+              std::vector<ClosestPoint>& hints, Residuals& r, std::size_t exact = 0) {
   const std::size_t n = points.size();
   r.e.resize(n);
   r.x.resize(n);
   r.g.resize(n);
   const bool hinted = hints.size() == n;
-  if (!hinted) hints.resize(n);
+  if (!hinted) hints.resize(n), exact = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const Point3 x = transform.apply(points[i].position);
-    const ClosestPoint c = hinted ? nominal.closest(x, hints[i]) : nominal.closest(x);
+    const ClosestPoint c = i < exact ? hints[i] : hinted ? nominal.closest(x, hints[i]) : nominal.closest(x);
     hints[i] = c;
     r.e[i] = c.signed_distance - points[i].radius;
     r.x[i] = to_eigen(x);
@@ -131,7 +132,7 @@ FitResult fit_to_nominal(const Nominal& nominal, const std::vector<ProbePoint>& 
   Residuals r;
   std::vector<double> w;
   for (int iteration = 0; iteration < options.max_iterations; ++iteration) {
-    evaluate(nominal, points, result.transform, hints, r);
+    evaluate(nominal, points, result.transform, hints, r, iteration == 0 ? options.exact_hints : 0);
     w = weights(r.e, options.robust, result.inliers);
     // Linearised about the weighted centroid, rotations scaled by the
     // points' spread so that all six unknowns are in mm.

@@ -51,6 +51,9 @@ struct FitOptions {
   /// Residuals once more after the last step, for rms and inliers; false:
   /// those the last step started from (one query per point less).
   bool final_evaluation = true;
+  /// The first this many hints are the points' closest points under the
+  /// start itself (found by the caller): the first step uses them as they are.
+  std::size_t exact_hints = 0;
 };
 
 struct FitResult {

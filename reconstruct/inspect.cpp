@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <optional>
 
 namespace lamina::reconstruct {
 
@@ -60,9 +61,13 @@ std::vector<PointDeviation> deviations(const Nominal& nominal, const std::vector
   const bool hinted = hints && hints->size() == points.size();
   if (hints && !hinted) hints->resize(points.size());
   std::vector<PointDeviation> out(points.size());
+  std::optional<ClosestPoint> previous;
   for (std::size_t i = 0; i < points.size(); ++i) {
     const Point3 x = transform.apply(points[i].position);
-    const ClosestPoint c = hinted ? nominal.closest(x, (*hints)[i]) : nominal.closest(x);
+    // Without hints, the previous point's answer: a level's hits come in
+    // order along their contours, a millimetre or two apart.
+    const ClosestPoint c = hinted ? nominal.closest(x, (*hints)[i]) : previous ? nominal.closest(x, *previous) : nominal.closest(x);
+    previous = c;
     if (hints) (*hints)[i] = c;
     const double deviation = c.signed_distance - points[i].radius;
     // The touched surface point: from the nominal's closest point along the

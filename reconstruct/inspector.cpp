@@ -48,6 +48,7 @@ DeviationStats Inspector::add_level(double z, std::vector<ProbePoint> points) {
     once.max_iterations = 1;
     once.max_points = 0;
     once.final_evaluation = false;
+    once.exact_hints = points.size();  // the level's closest points were just found under this transform
     step = fit_to_nominal(*nominal_, fit_points, transform, once, &hints);
     std::copy(hints.begin() + static_cast<std::ptrdiff_t>(points.size()), hints.end(), sample_hints_.begin());
   }
