@@ -42,7 +42,16 @@ std::string where_contour(std::size_t index, const RawContour& contour) {
   return s;
 }
 
-std::string format_point(const Point2& p) { return "(" + format_number(p.x) + ", " + format_number(p.y) + ")"; }
+// Appended piece by piece: GCC 12 at -O3 warns (-Wrestrict, a false
+// positive, GCC bug 105329) on "(" + std::string&& through its inlined insert.
+std::string format_point(const Point2& p) {
+  std::string s = "(";
+  s += format_number(p.x);
+  s += ", ";
+  s += format_number(p.y);
+  s += ')';
+  return s;
+}
 
 Error make_error(ErrorCode code, const RawLevel& level, std::size_t contour, std::string what) {
   Error e;
