@@ -61,6 +61,8 @@ if(LAMINA_TESTS)
   set_tests_properties(view.ply_reader PROPERTIES LABELS view TIMEOUT 60)
   add_test(NAME view.machine_time COMMAND ${LAMINA_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/protocol/view/format_test.mjs)
   set_tests_properties(view.machine_time PROPERTIES LABELS view TIMEOUT 60)
+  add_test(NAME view.controls COMMAND ${LAMINA_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/protocol/view/controls_test.mjs)
+  set_tests_properties(view.controls PROPERTIES LABELS view TIMEOUT 60)
   add_subdirectory(tools)
   lamina_add_scenario(e2e_meshcheck scenarios/e2e_meshcheck.sh LABELS e2e)
   # End to end: laminad --once against lamina-sim as separate processes, one

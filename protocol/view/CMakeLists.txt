@@ -13,6 +13,7 @@ set(_assets
   "/view/app.js|${_view_dir}/app.js|text/javascript"
   "/view/ply.js|${_view_dir}/ply.js|text/javascript"
   "/view/format.js|${_view_dir}/format.js|text/javascript"
+  "/view/controls.js|${_view_dir}/controls.js|text/javascript"
   "/view/mesh_worker.js|${_view_dir}/mesh_worker.js|text/javascript"
   "/view/style.css|${_view_dir}/style.css|text/css"
   "/view/three/three.module.js|${_three}/build/three.module.js|text/javascript"

@@ -6,6 +6,7 @@ import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 import { PLYLoader } from 'three/addons/loaders/PLYLoader.js';
 import { fetchSkin } from './ply.js';
 import { machineTime } from './format.js';
+import { CONTROLS, controlsFor } from './controls.js';
 
 const $ = (id) => document.getElementById(id);
 const TOKEN_KEY = 'lamina.token';
@@ -213,6 +214,7 @@ function renderStatus(status) {
   $('progress').firstElementChild.style.width = `${percent}%`;
   $('progress').setAttribute('aria-valuenow', String(Math.round(percent)));
   view.state = status.state;
+  showControls(status.state);
   const position = status.device_position;
   if (Array.isArray(position) && position.length === 3 && String(position) !== String(view.stylus)) {
     stylus.position.set(position[0], position[1], position[2]);
@@ -414,7 +416,7 @@ function onEvent(event) {
     view.lastSeq = event.seq;
   }
   switch (event.type) {
-    case 'state': $('state').textContent = event.state; refreshStatus().catch(onError); break;
+    case 'state': $('state').textContent = event.state; showControls(event.state); refreshStatus().catch(onError); break;
     case 'level_started': if (event.z !== undefined) message(`level z=${Number(event.z).toFixed(3)} started`); break;
     case 'level_done': refreshStatus().catch(onError); refreshLevelsSoon(); break;
     case 'slab': refreshLevelsSoon(); break;
@@ -428,14 +430,24 @@ function onEvent(event) {
   }
 }
 
-// ---- operator actions: shown only for an operator token
+// ---- operator actions: shown only for an operator token, each enabled only
+// in the states where laminad accepts it (controls.js)
+function showControls(state) {
+  const enabled = controlsFor(state);
+  for (const name of CONTROLS) $(name).disabled = !enabled[name];
+}
 async function post(path) {
   const response = await api(path, { method: 'POST' });
   if (!response.ok) {
     const body = await response.json().catch(() => ({}));
     message(`${path}: ${response.status} ${body.error || body.message || ''}`, 'fault');
   }
+  await refreshStatus().catch(onError);
 }
+// POST /api/v1/scan with no body: the configured plan.
+$('start').addEventListener('click', () => {
+  if (confirm('Start a scan with the configured plan? The machine will move.')) post('/api/v1/scan');
+});
 $('pause').addEventListener('click', () => post('/api/v1/scan/pause'));
 $('resume').addEventListener('click', () => post('/api/v1/scan/resume'));
 $('abort').addEventListener('click', () => {

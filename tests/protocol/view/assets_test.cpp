@@ -36,7 +36,7 @@ TEST(ViewAssets, ServeTheSourceFilesByteForByte) {
 TEST(ViewAssets, EveryImportOfThePageIsEmbedded) {
   // The page's import map and the modules' relative imports must resolve to
   // embedded files, or the browser would need the network.
-  for (const char* url : {"/view/style.css", "/view/ply.js", "/view/format.js", "/view/mesh_worker.js",
+  for (const char* url : {"/view/style.css", "/view/ply.js", "/view/format.js", "/view/controls.js", "/view/mesh_worker.js",
                           "/view/three/three.core.js", "/view/three/addons/controls/OrbitControls.js",
                           "/view/three/addons/loaders/PLYLoader.js"})
     EXPECT_TRUE(find_asset(url)) << url;
