@@ -99,7 +99,12 @@ std::string format_z(const json& value) {
 
 std::string bar(int done, int planned, int width = 24) {
   const int filled = planned > 0 ? std::min(width, done * width / planned) : 0;
-  return "[" + std::string(static_cast<std::size_t>(filled), '#') + std::string(static_cast<std::size_t>(width - filled), '.') + "]";
+  // Appended, not "[" + std::string&&: GCC 12 -O3 warns on that (-Wrestrict, GCC bug 105329).
+  std::string text = "[";
+  text.append(static_cast<std::size_t>(filled), '#');
+  text.append(static_cast<std::size_t>(width - filled), '.');
+  text += ']';
+  return text;
 }
 
 class Client {

@@ -48,7 +48,14 @@ Response method_not_allowed(std::string_view allowed) {
 }
 
 std::string etag_of(std::uint64_t revision, MeshFormat format) {
-  return "\"" + std::to_string(revision) + "-" + to_string(format) + "\"";
+  // Appended piece by piece: "\"" + std::string&& makes GCC 12 -O3 warn
+  // (-Wrestrict, a false positive, GCC bug 105329).
+  std::string tag = "\"";
+  tag += std::to_string(revision);
+  tag += '-';
+  tag += to_string(format);
+  tag += '"';
+  return tag;
 }
 
 /// If-None-Match may list several tags or "*"; weak tags compare too.
