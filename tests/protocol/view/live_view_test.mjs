@@ -177,11 +177,75 @@ try {
 
   await page.goto(`${pageBase}#token=${viewerToken}`);
   check('the token leaves the address bar', !page.url().includes('token='), page.url());
-
-  const started = await api('/api/v1/scan', operatorToken, { method: 'POST' });
-  check('an operator starts the scan', started.ok, `HTTP ${started.status}`);
-
   const text = (id) => page.locator(`#${id}`).innerText();
+
+  // ---- the operator's controls, clicked in the page: each enabled only in
+  // the states where laminad accepts it (protocol/view/controls.js), hidden
+  // from a viewer.
+  let answerConfirm = true;
+  const confirms = [];
+  const openOperatorPage = async () => {
+    const opened = await context.newPage();
+    opened.on('pageerror', (e) => consoleErrors.push(`operator page: ${e}`));
+    opened.on('dialog', (dialog) => {
+      confirms.push(dialog.message());
+      return answerConfirm ? dialog.accept() : dialog.dismiss();
+    });
+    await opened.goto(`${pageBase}#token=${operatorToken}`);
+    await until('operator actions', () => opened.locator('#operator').isVisible(), 10000).catch(() => false);
+    return opened;
+  };
+  let operatorPage = await openOperatorPage();
+  const opState = () => operatorPage.locator('#state').innerText();
+  const controls = () => operatorPage.evaluate(() => Object.fromEntries(
+    ['start', 'pause', 'resume', 'abort'].map((id) => [id, !document.getElementById(id).disabled])));
+  const enabledNames = async () => Object.entries(await controls()).filter(([, on]) => on).map(([id]) => id).join(' ') || 'none';
+  // The controls follow the status and the state events within a poll.
+  const controlsIn = async (state, expected, timeoutMs = 20000) => {
+    await until(`the operator page to show ${state}`, async () => (await opState()) === state, timeoutMs);
+    return until(`the controls of ${state}`, async () => (await enabledNames()) === expected, 5000).catch(() => false);
+  };
+  const status = async () => (await api('/api/v1/status', viewerToken)).json();
+  check('operator, no scan yet: only Start is enabled', await controlsIn('idle', 'start'), await enabledNames());
+  check('viewer, no scan yet: no operator controls', await page.locator('#operator').isHidden());
+
+  answerConfirm = false;
+  await operatorPage.click('#start');
+  await sleep(1000);
+  const untouched = await status();
+  check('Start asks first, and a "no" starts nothing', confirms.length === 1 && untouched.state === 'idle' && !untouched.scan_id,
+        `asked ${JSON.stringify(confirms[0])}; state ${untouched.state}`);
+  answerConfirm = true;
+
+  // A first scan, started and aborted from the page.
+  await operatorPage.click('#start');
+  check('operator, scanning: Pause and Abort, not Start or Resume', await controlsIn('scanning', 'pause abort'), await enabledNames());
+  await operatorPage.click('#abort');
+  check('operator, aborted: only Start', await controlsIn('aborted', 'start'), await enabledNames());
+  check('Abort asks first', confirms.length === 3 && /Abort/.test(confirms[2]), JSON.stringify(confirms[2]));
+
+  // The scan the rest of this test follows, started from the page; paused
+  // and resumed there while it scans.
+  const abortedId = (await status()).scan_id;
+  await operatorPage.click('#start');
+  await until('the second scan to scan', async () => {
+    const now = await status();
+    return now.scan_id !== abortedId && now.state === 'scanning';
+  }, 60000);
+  check('operator, scanning: Pause and Abort (Resume disabled)', await controlsIn('scanning', 'pause abort'), await enabledNames());
+  check('viewer, scanning: no operator controls', await page.locator('#operator').isHidden());
+  await operatorPage.click('#pause');
+  check('operator, paused: Resume and Abort', await controlsIn('paused', 'resume abort'), await enabledNames());
+  const pausedHits = (await status()).hits;
+  await sleep(1000);
+  const stillPaused = await status();
+  check('a paused scan takes no hits', stillPaused.state === 'paused' && stillPaused.hits === pausedHits,
+        `${pausedHits} then ${stillPaused.hits} hits, ${stillPaused.state}`);
+  await operatorPage.click('#resume');
+  check('operator, resumed: Pause and Abort again', await controlsIn('scanning', 'pause abort'), await enabledNames());
+  // One event stream from here on (the viewer's): the reconnect checks below cut every stream.
+  await operatorPage.close();
+
   const first = Number(await until('a first level', async () => Number(await text('levels-done')) >= 1 && text('levels-done'), 120000));
   const later = Number(await until('more levels', async () => {
     const n = Number(await text('levels-done'));
@@ -231,15 +295,15 @@ try {
         `${seen} missed; messages: ${warned.split('\n').find((l) => /missed/.test(l)) || 'no warning'}`);
 
   await until('the scan to finish', async () => (await text('state')) === 'done', 300000);
-  const status = await (await api('/api/v1/status', viewerToken)).json();
-  await until('the page to draw the last revision', async () => Number(await text('revision')) === status.mesh_revision, 30000);
+  const finished = await status();
+  await until('the page to draw the last revision', async () => Number(await text('revision')) === finished.mesh_revision, 30000);
   const ply = await api('/api/v1/mesh?format=ply', viewerToken);
   const bytes = Buffer.from(await ply.arrayBuffer());
   const header = bytes.subarray(0, Math.min(bytes.length, 1024)).toString('latin1');
   const faces = Number(/element face (\d+)/.exec(header)?.[1]);
   const pageTriangles = Number(await text('triangles'));
   check('triangles equals the PLY at the same revision',
-        pageTriangles === faces && Number(ply.headers.get('X-Lamina-Revision')) === status.mesh_revision,
+        pageTriangles === faces && Number(ply.headers.get('X-Lamina-Revision')) === finished.mesh_revision,
         `page ${pageTriangles} at revision ${await text('revision')}, PLY ${faces} at ${ply.headers.get('X-Lamina-Revision')}`);
 
   await page.evaluate(() => document.getElementById('fit').click());
@@ -249,12 +313,9 @@ try {
   // What the screen shows (the screenshot), not a read-back of the WebGL buffer.
   const painted = await litShare(page, doneShot);
   check('the canvas is not blank', painted > 0.01, `${(100 * painted).toFixed(1)}% of pixels show the part`);
-  check('viewer sees no operator actions', await page.locator('#operator').isHidden());
-
-  const operatorPage = await context.newPage();
-  await operatorPage.goto(`${pageBase}#token=${operatorToken}`);
-  await until('operator actions', () => operatorPage.locator('#operator').isVisible(), 10000).catch(() => false);
-  check('operator sees pause, resume and abort', await operatorPage.locator('#operator').isVisible());
+  check('viewer, done: no operator controls', await page.locator('#operator').isHidden());
+  operatorPage = await openOperatorPage();
+  check('operator, done: only Start', await controlsIn('done', 'start'), await enabledNames());
 
   const refused = await context.newPage();
   await refused.goto(`${pageBase}#token=not-a-token`);
@@ -472,13 +533,13 @@ try {
     const foxText = (id) => fox.$eval(`#${id}`, (e) => e.textContent);
     await serveBigMesh(null);   // laminad's own mesh first
     await fox.goto(`${pageBase}#token=${viewerToken}`);
-    await until('firefox to draw the mesh', async () => Number(await foxText('revision')) === status.mesh_revision, 30000)
+    await until('firefox to draw the mesh', async () => Number(await foxText('revision')) === finished.mesh_revision, 30000)
       .catch(async (error) => {
         const messages = await fox.$eval('#messages', (e) => e.textContent).catch(() => '');
         throw new Error(`${error.message}; revision ${await foxText('revision')}, messages: ${messages}; console: ${foxErrors.join(' | ')}`);
       });
     check('firefox: triangles equals the PLY at the same revision', Number(await foxText('triangles')) === faces,
-          `page ${await foxText('triangles')}, PLY ${faces} at revision ${status.mesh_revision}`);
+          `page ${await foxText('triangles')}, PLY ${faces} at revision ${finished.mesh_revision}`);
     await fox.click('#fit');
     await sleep(500);
     const foxShot = Buffer.from(await (await fox.$('#viewport canvas')).screenshot({ path: join(outDir, 'live-view-firefox.png') }));
