@@ -1,6 +1,6 @@
 #pragma once
-// laminad's command line: laminad --config FILE [--once] [--out DIR]
-// (DESIGN.md sections 4.1 and 4.7).
+// laminad's command line: laminad --config FILE [--once | --start] [--out DIR]
+// [--time-scale K] (DESIGN.md sections 4.1 and 4.7).
 
 #include <optional>
 #include <stdexcept>
@@ -12,8 +12,10 @@ namespace lamina::daemon {
 struct CommandLine {
   std::string config_path;           ///< --config FILE (required to run)
   bool once = false;                 ///< --once: run the configured scan, then exit
+  bool start = false;                ///< --start: start the configured scan at once and keep serving
   std::optional<std::string> out_dir;  ///< --out DIR
   std::optional<std::string> log_level;  ///< --log-level overrides [daemon] log_level
+  std::optional<double> time_scale;  ///< --time-scale K overrides [sim] time_scale (0: no waiting)
   bool help = false;
   bool version = false;
 };

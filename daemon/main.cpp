@@ -48,7 +48,8 @@ int main(int argc, char** argv) {
     return 0;
   }
 
-  if (line.once && line.out_dir) {
+  const bool start_at_once = line.once || line.start;
+  if (start_at_once && line.out_dir) {
     // What DIR holds after this run is this run's: results appear there when
     // its scan is done, and an earlier run's must not pass for them (that
     // run's own copies stay in its scan folder under state_dir).
@@ -65,6 +66,14 @@ int main(int argc, char** argv) {
   } catch (const std::exception& e) {
     std::fprintf(stderr, "laminad: %s\n", e.what());
     return 2;
+  }
+  if (line.time_scale) {
+    if (config.machine.driver != DriverKind::sim) {
+      std::fprintf(stderr, "laminad: --time-scale is for the in-process simulated machine (machine.driver = \"sim\"), "
+                           "and %s drives \"%s\"\n", line.config_path.c_str(), to_string(config.machine.driver));
+      return 2;
+    }
+    config.sim.time_scale = *line.time_scale;
   }
   auto log = make_stderr_logger("laminad", parse_log_level(line.log_level.value_or(config.daemon.log_level)));
 
@@ -109,7 +118,7 @@ int main(int argc, char** argv) {
   record->set_device(opened ? "idle" : "disconnected: " + opened.error().message);
   auto session = std::make_shared<ScanSession>(
       config, ScanSessionParts{device, make_walker_factory(config), make_level_assembler(config), record, log});
-  if (line.once && line.out_dir) session->set_results_dir(*line.out_dir);
+  if (start_at_once && line.out_dir) session->set_results_dir(*line.out_dir);
   auto service = std::make_shared<DaemonService>(record, session);
 
   lamina::protocol::ServerOptions server_options;
@@ -150,16 +159,16 @@ int main(int argc, char** argv) {
 
   int exit_code = 0;
   auto resumed = session->resume_from_journal();
-  if (line.once) {
-    if (!resumed) {
-      auto started = session->start(std::nullopt);
-      if (!started) {
-        log->error("cannot start the scan: {}", started.error().message);
-        exit_code = 1;
-      } else {
-        log->info("scan {} started", started.value());
-      }
+  if (start_at_once && !resumed) {
+    auto started = session->start(std::nullopt);
+    if (!started) {
+      log->error("cannot start the scan: {}", started.error().message);
+      exit_code = 1;
+    } else {
+      log->info("scan {} started", started.value());
     }
+  }
+  if (line.once) {
     if (exit_code == 0) {
       // Until the scan ends (done, aborted, or a fault: --once does not wait
       // for an operator) or a signal arrives.
@@ -191,7 +200,7 @@ int main(int argc, char** argv) {
         if (line.out_dir) std::filesystem::remove(out / "mesh.ply", ec);
       }
     }
-  } else {
+  } else if (exit_code == 0) {
     signalled.get_future().wait();
     session->shutdown();
   }

@@ -53,6 +53,7 @@ if(LAMINA_TESTS)
   lamina_add_scenario(protocol_curl scenarios/protocol_curl.sh LABELS protocol)
   lamina_add_scenario(daemon_http scenarios/daemon_http.sh LABELS protocol)
   lamina_add_scenario(kill_resume scenarios/kill_resume.sh LABELS daemon)
+  lamina_add_scenario(demo_start scenarios/demo_start.sh LABELS daemon)
   lamina_add_test_binary(view SOURCES protocol/view/assets_test.cpp DEPS lamina_view)
   lamina_add_scenario(live_view scenarios/live_view.sh LABELS view)
   # The page's PLY reader and mesh fetch under Node (no browser, no three.js).
