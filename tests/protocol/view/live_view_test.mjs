@@ -75,7 +75,10 @@ time_scale = ${process.env.LAMINA_VIEW_TIME_SCALE || 400}
 const daemon = spawn(laminad, ['--config', join(work, 'lamina.toml')], { stdio: ['ignore', 'ignore', 'pipe'] });
 let daemonLog = '';
 const base = await new Promise((resolve, reject) => {
-  const timer = setTimeout(() => reject(new Error(`laminad did not start:\n${daemonLog}`)), 60000);
+  // Up to 180 s: under ASan, making the sim's sphere (327,680 triangles) costs
+  // ~17 s of CPU before laminad says a word, and a loaded machine stretches
+  // that past a minute of wall time (e2e_lib.sh waits 240 s for lamina-sim).
+  const timer = setTimeout(() => reject(new Error(`laminad did not start:\n${daemonLog}`)), 180000);
   daemon.stderr.on('data', (chunk) => {
     daemonLog += chunk;
     const m = /live view: (http:\/\/127\.0\.0\.1:\d+\/)/.exec(daemonLog);
