@@ -80,9 +80,10 @@ ratio=$($PY -c "import sys; print('%.0f' % (float(sys.argv[1]) / (float(sys.argv
 echo "paced: $levels of $planned levels, machine time ${machine} s after $($PY -c "import sys; print('%.1f' % (float(sys.argv[2]) - float(sys.argv[1])))" "$started_at" "$now") s of wall time: ${ratio}x"
 [ "$(field "$s" state)" = scanning ] || fail "paced: state $(field "$s" state) after ${levels} levels, not scanning"
 [ "${levels:-0}" -ge 2 ] && [ "$levels" -lt "$planned" ] || fail "paced: $levels of $planned levels done"
-# Machine time moves at most 800 times as fast as the wall clock (2 % for
-# the clocks' reading), and it does move.
-$PY -c "import sys; sys.exit(not 50 <= float(sys.argv[1]) <= 816)" "$ratio" ||
+# Machine time moves at most 800 times as fast as the wall clock since
+# laminad started (2 % for the clocks' reading), and it does move. (No lower
+# bound: under ASan on a loaded machine making the sim's part takes a minute.)
+$PY -c "import sys; sys.exit(not 0 < float(sys.argv[1]) <= 816)" "$ratio" ||
   fail "paced: machine time ran ${ratio} times faster than real time, not at most 800"
 
 stop_daemon INT
