@@ -103,8 +103,9 @@ Coverage measure_coverage(const Nominal& nominal, const std::vector<Point3>& sur
   std::vector<Point> scan;
   scan.reserve(surface_points.size());
   for (const auto& p : surface_points) scan.emplace_back(p.x, p.y, p.z);
+  // CGAL's tree asserts it has points: without any, every patch is open.
   PointTree hits(scan.begin(), scan.end());
-  hits.build();
+  if (!scan.empty()) hits.build();
   std::vector<char> open(centre.size(), 0);
   std::size_t open_count = 0;
   for (std::size_t k = 0; k < centre.size(); ++k) {

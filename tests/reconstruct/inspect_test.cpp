@@ -320,6 +320,98 @@ TEST(Coverage, AScanOfHalfThePartLeavesTheOtherHalf) {
   EXPECT_GT(result.coverage.regions.front().box.max.z, box.max.z - 0.5);
 }
 
+TEST(Coverage, NoPointAtAllLeavesEachBodyOneRegionOfItsWholeArea) {
+  // Nothing measured (an inspection asked for before the first level): a
+  // closed lump is one region, joined across all its triangles; two bodies
+  // apart are two.
+  const TriangleMesh lump = test::make_blob(16, 40, 3);
+  const Coverage one = measure_coverage(Nominal(lump), {}, 1.0);
+  ASSERT_EQ(one.regions.size(), 1u);
+  EXPECT_NEAR(one.not_measured_area_mm2, one.nominal_area_mm2, 1e-9 * one.nominal_area_mm2);
+  EXPECT_NEAR(one.regions[0].area_mm2, one.nominal_area_mm2, 1e-9 * one.nominal_area_mm2);
+  TriangleMesh two = lump;
+  const TriangleMesh block = test::transformed(test::make_drafted_block(2, 20, 10, 2.0), RigidTransform::translation({80, 0, 0}));
+  const auto base = static_cast<std::uint32_t>(two.vertices.size());
+  two.vertices.insert(two.vertices.end(), block.vertices.begin(), block.vertices.end());
+  for (const auto& t : block.triangles) two.triangles.push_back({t[0] + base, t[1] + base, t[2] + base});
+  const Nominal both(two);
+  const Coverage split = measure_coverage(both, {}, 1.0);
+  ASSERT_EQ(split.regions.size(), 2u);
+  EXPECT_NEAR(split.regions[0].area_mm2 + split.regions[1].area_mm2, both.report().area_mm2, 1e-6);
+  EXPECT_GT(std::max(split.regions[0].centroid.x, split.regions[1].centroid.x), 70);
+  EXPECT_LT(std::min(split.regions[0].centroid.x, split.regions[1].centroid.x), 10);
+  EXPECT_THROW(measure_coverage(both, {}, 0), InspectionError);
+}
+
+TEST(Coverage, TwoGapsInTheWallsAreTwoRegionsAtTheirPlacesWithTheirAreas) {
+  // Hits taken out of two windows of the lump's side (heights and azimuths
+  // drawn at random, on opposite sides): each window is one region, whatever
+  // the triangles it crosses, where the window is, about its area.
+  const TriangleMesh drawn = test::make_blob(14, 60, 5);
+  const Nominal nominal(drawn);
+  const Box3 box = bounds_of(drawn);
+  const Point3 axis = centre_of(box);
+  std::mt19937 random(15);
+  std::uniform_real_distribution<double> u(0, 1);
+  for (int draw = 0; draw < 3; ++draw) {
+    SCOPED_TRACE("draw " + std::to_string(draw));
+    struct Window {
+      double z0, z1, a0, a1;
+      bool holds(const Point3& p) const {
+        const double a = std::atan2(p.y, p.x);
+        return p.z >= z0 && p.z <= z1 && ((a >= a0 && a <= a1) || (a + 2 * std::numbers::pi >= a0 && a + 2 * std::numbers::pi <= a1));
+      }
+    };
+    const double height = box.max.z - box.min.z;
+    std::vector<Window> windows;
+    const double first = 2 * std::numbers::pi * u(random) - std::numbers::pi;
+    for (int k = 0; k < 2; ++k) {
+      const double z0 = box.min.z + height * (0.3 + 0.1 * u(random));
+      const double a0 = first + k * std::numbers::pi;
+      windows.push_back({z0, z0 + 8 + 2 * u(random), a0, a0 + 0.45 + 0.2 * u(random)});
+    }
+    InspectionInput input = scan(drawn, 1.0, random);
+    for (auto& level : input.levels)
+      std::erase_if(level.points, [&](const ProbePoint& p) {
+        const Point3 q = p.position - Point3{axis.x, axis.y, 0};
+        return windows[0].holds(q) || windows[1].holds(q);
+      });
+    InspectOptions options;
+    options.coverage_radius_mm = 1.0;
+    const Inspection result = inspect(nominal, input, options);
+    for (const Window& w : windows) {
+      // The window's own area and centroid on the nominal.
+      double area = 0;
+      Point3 weighted{0, 0, 0};
+      for (const auto& t : drawn.triangles) {
+        const Point3 a = drawn.vertices[t[0]], b = drawn.vertices[t[1]], c = drawn.vertices[t[2]];
+        const Point3 g = (1.0 / 3) * (a + b + c);
+        if (!w.holds(g - Point3{axis.x, axis.y, 0})) continue;
+        const double s = 0.5 * test::norm3(test::cross3(b - a, c - a));
+        area += s;
+        weighted = weighted + s * g;
+      }
+      ASSERT_GT(area, 0);
+      const Point3 at = (1 / area) * weighted;
+      // Regions centred in the window: exactly one.
+      std::vector<const NotMeasuredRegion*> here;
+      for (const auto& r : result.coverage.regions)
+        if (w.holds(r.centroid - Point3{axis.x, axis.y, 0})) here.push_back(&r);
+      ASSERT_EQ(here.size(), 1u) << "window at z " << w.z0 << " azimuth " << w.a0;
+      const NotMeasuredRegion& r = *here.front();
+      // Hits 1 mm apart along the window's edge measure a band of about 1 mm
+      // inside it: less than the window, well more than half of it.
+      EXPECT_GT(r.area_mm2, 0.5 * area);
+      EXPECT_LT(r.area_mm2, 1.05 * area);
+      EXPECT_LT(test::norm3(r.centroid - at), 1.5);
+      // It faces out of the side it is on.
+      EXPECT_GT(test::dot3(r.normal, test::unit3(Point3{at.x - axis.x, at.y - axis.y, 0})), 0.5);
+      std::printf("[ figures  ] gap %.1f mm2 on the nominal, region %.1f mm2, centroid %.2f mm off\n", area,
+                  r.area_mm2, test::norm3(r.centroid - at));
+    }
+  }
+}
+
 }  // namespace
 }  // namespace lamina::reconstruct
 
