@@ -34,3 +34,12 @@ lamina_add_test_binary(reconstruct
   # (drivers, sim, protocol, daemon) keeps the check.
   ASAN_APPEND detect_stack_use_after_return=0
 )
+
+# The inspection against the simulated machine's touches: its own binary, so
+# that lamina_sim's flags stay out of the geometry tests' compile lines.
+lamina_add_test_binary(inspect
+  SOURCES inspect_sim_test.cpp
+  DEPS lamina_reconstruct lamina_sim
+  ASAN_APPEND detect_stack_use_after_return=0  # synchronous, as above
+)
+
