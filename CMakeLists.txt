@@ -27,7 +27,7 @@ include(cmake/LaminaData.cmake)
 
 configure_file(cmake/version.hpp.in ${PROJECT_BINARY_DIR}/generated/lamina/version.hpp @ONLY)
 
-# Libraries, in dependency order (DESIGN.md section 3).
+# Libraries, in dependency order (docs/ARCHITECTURE.md, folders).
 add_subdirectory(reconstruct)
 add_subdirectory(drivers)
 add_subdirectory(sim)

@@ -1,5 +1,5 @@
 #pragma once
-// The scan journal (DESIGN.md section 5): an append-only file of records, each
+// The scan journal (docs/ARCHITECTURE.md; the rules: DESIGN.md section 5): an append-only file of records, each
 // framed with its length and a CRC-32, so that after a crash (kill -9, power
 // loss) the scan resumes with no accepted hit lost.
 //

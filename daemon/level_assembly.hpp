@@ -1,7 +1,7 @@
 #pragma once
 // Level assembly: the hits of one level (stylus ball centres) become ordered
-// closed contours in the level plane (the LevelAssembler box of DESIGN.md
-// section 2). Works on hits in probing order (contour-follow) and on
+// closed contours in the level plane (step 5 of "from a touch to a mesh
+// revision" in docs/ARCHITECTURE.md). Works on hits in probing order (contour-follow) and on
 // unordered hits (an arm trace, a radial sweep):
 //
 //   project onto the plane ─► merge duplicates ─► chain nearest neighbours

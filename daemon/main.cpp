@@ -1,4 +1,4 @@
-// laminad: wires the parts and runs the io_context (DESIGN.md section 2).
+// laminad: wires the parts and runs the io_context (docs/ARCHITECTURE.md: from a touch to a mesh revision).
 //
 //   config ─► device ─► ScanSession ─► ScanRecord ─► DaemonService ─► protocol::Server
 //                                           └────────► EventHub ─────────┘
@@ -107,6 +107,7 @@ int main(int argc, char** argv) {
   auto hub = std::make_shared<lamina::protocol::EventHub>(lamina::protocol::EventHubOptions{config.http.event_history});
   auto record = std::make_shared<ScanRecord>(hub);
   record->set_device(opened ? "idle" : "disconnected: " + opened.error().message);
+  record->set_device_summary(device_summary(config, device->info()));
   auto session = std::make_shared<ScanSession>(
       config, ScanSessionParts{device, make_walker_factory(config), make_level_assembler(config), record, log});
   if (line.once && line.out_dir) session->set_results_dir(*line.out_dir);

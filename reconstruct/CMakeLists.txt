@@ -1,5 +1,5 @@
 # lamina_reconstruct: contours, forests, likeness, transitions, tiling,
-# capping, the skin mesh, mesh and contour file I/O (DESIGN.md section 1).
+# capping, the skin mesh, mesh and contour file I/O (docs/ARCHITECTURE.md; the method: DESIGN.md section 1).
 # CGAL only PRIVATE: public headers expose plain value types.
 lamina_add_library(lamina_reconstruct
   SOURCES
@@ -30,7 +30,7 @@ lamina_add_library(lamina_reconstruct
 
 lamina_add_executable(lamina-reconstruct
   SOURCES main.cpp
-  DEPS lamina_reconstruct nlohmann_json::nlohmann_json
+  DEPS lamina_reconstruct nlohmann_json::nlohmann_json Boost::program_options
 )
 
 # CGAL's arrangement iterators (used by the 2D booleans in likeness.cpp)

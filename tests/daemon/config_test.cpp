@@ -41,7 +41,7 @@ TEST(Config, EveryExampleInConfigFolderLoads) {
       ADD_FAILURE() << e.what();
     }
   }
-  EXPECT_GE(count, 7u);  // demo plus one per machine kind (DESIGN.md section 3)
+  EXPECT_GE(count, 7u);  // demo plus one per machine kind (docs/ARCHITECTURE.md, folders)
 }
 
 TEST(Config, DemoRunsTheInProcessSimOnAPartOfAboutOneHundredMillimetres) {
