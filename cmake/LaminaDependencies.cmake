@@ -2,7 +2,9 @@
 find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 
-find_package(Boost 1.74 REQUIRED)                      # Asio, Beast (header-only)
+find_package(Boost 1.74 REQUIRED COMPONENTS program_options)  # Asio, Beast (header-only); Program_options
+find_package(OpenSSL 3 REQUIRED)                       # libssl-dev: libcrypto's SHA-256 and CSPRNG for tokens
+find_package(ZLIB REQUIRED)                            # zlib1g-dev: the journal's CRC-32
 add_library(lamina_boost INTERFACE)
 target_include_directories(lamina_boost SYSTEM INTERFACE ${Boost_INCLUDE_DIRS})
 target_compile_definitions(lamina_boost INTERFACE BOOST_ASIO_NO_DEPRECATED BOOST_ALLOW_DEPRECATED_HEADERS)

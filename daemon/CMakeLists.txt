@@ -30,6 +30,9 @@ lamina_add_library(lamina_daemon
     lamina_protocol
     tomlplusplus::tomlplusplus
     spdlog::spdlog
+  PRIVATE_DEPS
+    ZLIB::ZLIB
+    Boost::program_options
 )
 
 lamina_add_executable(laminad

@@ -7,6 +7,7 @@
 #include <functional>
 #include <iterator>
 #include <limits>
+#include <map>
 #include <set>
 #include <sstream>
 #include <vector>
@@ -20,10 +21,12 @@
 
 namespace lamina::daemon {
 
-ConfigError::ConfigError(std::string file, std::size_t line, std::string option, std::string problem)
+ConfigError::ConfigError(std::string file, std::size_t line, std::string option, std::string problem,
+                         bool beyond_machine)
     : std::runtime_error(file + (line ? ":" + std::to_string(line) : std::string()) + ": " +
                          (option.empty() ? std::string() : option + ": ") + problem),
-      file_(std::move(file)), option_(std::move(option)), problem_(std::move(problem)), line_(line) {}
+      file_(std::move(file)), option_(std::move(option)), problem_(std::move(problem)), line_(line),
+      beyond_machine_(beyond_machine) {}
 
 const char* to_string(DriverKind d) noexcept {
   switch (d) {
@@ -85,9 +88,10 @@ std::size_t line_of(const toml::node& node) { return node.source().begin.line; }
 /// rest can be reported as unknown.
 class Table {
 public:
-  Table(const std::string& file, const toml::table* table, std::string name, std::size_t fallback_line)
+  Table(const std::string& file, const toml::table* table, std::string name, std::size_t fallback_line,
+        const std::map<std::string, std::size_t>* key_lines = nullptr)
       : file_(file), table_(table), name_(std::move(name)),
-        line_(table && line_of(*table) ? line_of(*table) : fallback_line) {}
+        line_(table && line_of(*table) ? line_of(*table) : fallback_line), key_lines_(key_lines) {}
 
   bool present() const noexcept { return table_ != nullptr; }
   bool has(std::string_view key) const { return table_ && table_->contains(key); }
@@ -96,11 +100,17 @@ public:
   std::string option(std::string_view key) const { return name_ + "." + std::string(key); }
   std::size_t line_of_key(std::string_view key) const {
     if (const toml::node* n = table_ ? table_->get(key) : nullptr; n && line_of(*n)) return line_of(*n);
+    if (key_lines_)  // a table built from a JSON plan: the lines of its body
+      if (const auto it = key_lines_->find(std::string(key)); it != key_lines_->end()) return it->second;
     return line_;
   }
 
   [[noreturn]] void fail(std::string_view key, const std::string& problem) const {
     throw ConfigError(file_, line_of_key(key), option(key), problem);
+  }
+  /// A value this machine cannot reach (see ConfigError::beyond_machine).
+  [[noreturn]] void fail_beyond_machine(std::string_view key, const std::string& problem) const {
+    throw ConfigError(file_, line_of_key(key), option(key), problem, true);
   }
   [[noreturn]] void fail_table(const std::string& problem) const { throw ConfigError(file_, line_, name_, problem); }
 
@@ -214,6 +224,7 @@ private:
   const toml::table* table_;
   std::string name_;
   std::size_t line_;
+  const std::map<std::string, std::size_t>* key_lines_;
   std::set<std::string> known_;
 };
 
@@ -390,10 +401,13 @@ void read_probe(Table& t, ProbeConfig& p) {
   t.reject_unknown();
 }
 
-void read_scan(Table& t, Config& config) {
+/// The [scan] table, or a plan posted to the API (then `config.scan` holds
+/// the configured values, and a field the plan leaves out keeps its value).
+void read_scan(Table& t, Config& config, bool plan) {
   ScanConfig& s = config.scan;
+  const ScanConfig configured = s;
   const MachineConfig& m = config.machine;
-  const auto normal = t.vector<3>("normal", {0, 0, 1});
+  const auto normal = t.vector<3>("normal", {s.normal.x, s.normal.y, s.normal.z});
   const auto frame = make_plane_frame({normal[0], normal[1], normal[2]});
   if (!frame) t.fail("normal", "must be a non-zero vector");
   s.normal = frame->n;
@@ -404,39 +418,48 @@ void read_scan(Table& t, Config& config) {
   if (!(s.z_min < s.z_max))
     t.fail("z_max", "must exceed z_min (" + format_number(s.z_min) + " >= " + format_number(s.z_max) + ")");
   const std::string envelope_range = "[" + format_number(level_lo) + ", " + format_number(level_hi) + "]";
-  if (s.z_min < level_lo) t.fail("z_min", "lies outside the envelope, whose levels span " + envelope_range);
-  if (s.z_max > level_hi) t.fail("z_max", "lies outside the envelope, whose levels span " + envelope_range);
+  if (s.z_min < level_lo) t.fail_beyond_machine("z_min", "lies outside the envelope, whose levels span " + envelope_range);
+  if (s.z_max > level_hi) t.fail_beyond_machine("z_max", "lies outside the envelope, whose levels span " + envelope_range);
 
   const bool has_spacing = t.has("spacing"), has_levels = t.has("levels");
   if (has_spacing && has_levels) t.fail("levels", "give either scan.spacing or scan.levels, not both");
-  if (has_levels) {
-    s.levels = static_cast<int>(t.integer("levels", 40, 2, 100000));
+  // A plan that names neither keeps the configured one of the two.
+  if (has_levels || (!has_spacing && s.levels)) {
+    s.levels = static_cast<int>(t.integer("levels", s.levels.value_or(40), 2, 100000));
+    s.spacing.reset();
   } else {
-    s.spacing = positive(t, "spacing", 2.0);
+    s.spacing = positive(t, "spacing", s.spacing.value_or(2.0));
+    s.levels.reset();
     if (*s.spacing > s.z_max - s.z_min)
       t.fail("spacing", "is larger than the range z_max - z_min = " + format_number(s.z_max - s.z_min));
     if ((s.z_max - s.z_min) / *s.spacing > 100000) t.fail("spacing", "gives more than 100000 levels");
   }
   (void)t.get(has_levels ? "spacing" : "levels");
 
-  s.strategy = static_cast<ScanStrategy>(t.choice<3>("strategy", 0, {"contour-follow", "radial", "trace"}));
+  s.strategy = static_cast<ScanStrategy>(
+      t.choice<3>("strategy", static_cast<std::size_t>(s.strategy), {"contour-follow", "radial", "trace"}));
   const bool arm = m.kind == drivers::MachineKind::arm;
   if (arm && s.strategy != ScanStrategy::trace)
     t.fail("strategy", std::string("an arm scans with strategy \"trace\", not \"") + to_string(s.strategy) + "\"");
   if (!arm && s.strategy == ScanStrategy::trace)
     t.fail("strategy", "\"trace\" is for arms (machine.kind = \"arm\"); a table uses contour-follow or radial");
 
+  // The region defaults to the envelope seen along the normal; a plan that
+  // keeps the configured normal keeps the configured region too.
   const auto box = plane_box(m.envelope, *frame);
-  const auto rmin = t.vector<2>("region_min", {box[0], box[1]});
-  const auto rmax = t.vector<2>("region_max", {box[2], box[3]});
+  const bool keep_region = plan && s.normal == configured.normal;
+  const auto rmin = t.vector<2>("region_min", keep_region ? std::array<double, 2>{s.region_min[0], s.region_min[1]}
+                                                          : std::array<double, 2>{box[0], box[1]});
+  const auto rmax = t.vector<2>("region_max", keep_region ? std::array<double, 2>{s.region_max[0], s.region_max[1]}
+                                                          : std::array<double, 2>{box[2], box[3]});
   for (int axis = 0; axis < 2; ++axis) {
     if (!(rmin[axis] < rmax[axis]))
       t.fail("region_max", std::string("must exceed region_min on ") + "uv"[axis]);
     if (rmin[axis] < box[axis] - 1e-9)
-      t.fail("region_min", std::string("lies outside the envelope on ") + (s.normal.z == 1 ? "XY"[axis] : "uv"[axis]) +
+      t.fail_beyond_machine("region_min", std::string("lies outside the envelope on ") + (s.normal.z == 1 ? "XY"[axis] : "uv"[axis]) +
                                " (envelope from " + format_number(box[axis]) + ")");
     if (rmax[axis] > box[axis + 2] + 1e-9)
-      t.fail("region_max", std::string("lies outside the envelope on ") + (s.normal.z == 1 ? "XY"[axis] : "uv"[axis]) +
+      t.fail_beyond_machine("region_max", std::string("lies outside the envelope on ") + (s.normal.z == 1 ? "XY"[axis] : "uv"[axis]) +
                                " (envelope to " + format_number(box[axis + 2]) + ")");
     s.region_min[axis] = rmin[axis];
     s.region_max[axis] = rmax[axis];
@@ -453,6 +476,9 @@ void read_scan(Table& t, Config& config) {
 
   // Moves between contours run at clearance_z: on a vertical sweep it must
   // clear the top level.
+  if (s.normal.x == 0 && s.normal.y == 0 && s.normal.z > 0 && !(m.clearance_z > s.z_max) && plan)
+    t.fail_beyond_machine("z_max", "must be below machine.clearance_z (" + format_number(s.z_max) + " >= " +
+                        format_number(m.clearance_z) + "): moves between contours run at that height");
   if (s.normal.x == 0 && s.normal.y == 0 && s.normal.z > 0 && !(m.clearance_z > s.z_max))
     throw ConfigError(config.source.string(), t.line_of_key("z_max"), "machine.clearance_z",
                       "must be above scan.z_max (" + format_number(m.clearance_z) +
@@ -553,11 +579,68 @@ Config parse_config(std::string_view text, const std::filesystem::path& source) 
   Table probe = section("probe");
   read_probe(probe, config.probe);
   Table scan = section("scan");
-  read_scan(scan, config);
+  read_scan(scan, config, false);
   Table sim_table = section("sim");
   read_sim(sim_table, config, base);
 
   return config;
+}
+
+namespace {
+
+const char* json_type_name(const nlohmann::json& value) {
+  if (value.is_object()) return "object";
+  if (value.is_array()) return "array";
+  if (value.is_string()) return "string";
+  if (value.is_boolean()) return "boolean";
+  if (value.is_number_integer()) return "integer";
+  if (value.is_number()) return "number";
+  return "null";
+}
+
+/// Adds a JSON value to a TOML table or array (`put` inserts one node) as
+/// the node the [scan] reader takes. Throws std::invalid_argument on what
+/// TOML has no value for (null, an integer beyond 64 bits).
+template <class Put>
+void put_toml(const nlohmann::json& value, Put put) {
+  if (value.is_boolean()) return put(toml::value<bool>(value.get<bool>()));
+  if (value.is_number_unsigned() &&
+      value.get<std::uint64_t>() > static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max()))
+    throw std::invalid_argument("is too large a number");
+  if (value.is_number_integer()) return put(toml::value<std::int64_t>(value.get<std::int64_t>()));
+  if (value.is_number_float()) return put(toml::value<double>(value.get<double>()));
+  if (value.is_string()) return put(toml::value<std::string>(value.get<std::string>()));
+  if (value.is_array()) {
+    toml::array array;
+    for (const auto& element : value) put_toml(element, [&](auto&& node) { array.push_back(std::move(node)); });
+    return put(std::move(array));
+  }
+  if (value.is_object()) {
+    toml::table table;
+    for (const auto& [key, element] : value.items())
+      put_toml(element, [&, &key = key](auto&& node) { table.insert(key, std::move(node)); });
+    return put(std::move(table));
+  }
+  throw std::invalid_argument(std::string("must not be ") + json_type_name(value) +
+                              " (leave the field out to keep the configured value)");
+}
+
+}  // namespace
+
+ScanConfig apply_plan(const Config& config, const protocol::PlanRequest& plan) {
+  const std::string source = k_plan_source;
+  toml::table table;
+  for (const auto& [key, value] : plan.fields.items()) {
+    try {
+      put_toml(value, [&, &key = key](auto&& node) { table.insert(key, std::move(node)); });
+    } catch (const std::invalid_argument& e) {
+      throw ConfigError(source, plan.line_of(key), "scan." + key, e.what());
+    }
+  }
+  Config applied = config;
+  Table t(source, &table, "scan", 1, &plan.field_lines);
+  read_scan(t, applied, true);
+  return applied.scan;
 }
 
 Config load_config(const std::filesystem::path& file) {

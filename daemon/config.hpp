@@ -13,13 +13,18 @@
 
 #include "drivers/device.hpp"
 #include "drivers/envelope.hpp"
+#include "protocol/plan_validation.hpp"
 
 namespace lamina::daemon {
 
 /// A config error: "<file>:<line>: <table.key>: <what is wrong>".
 class ConfigError : public std::runtime_error {
 public:
-  ConfigError(std::string file, std::size_t line, std::string option, std::string problem);
+  ConfigError(std::string file, std::size_t line, std::string option, std::string problem,
+              bool beyond_machine = false);
+  /// The value is well-formed but this machine cannot do it (outside the
+  /// envelope, above the clearance height): the API answers 422, not 400.
+  bool beyond_machine() const noexcept { return beyond_machine_; }
   const std::string& file() const noexcept { return file_; }
   std::size_t line() const noexcept { return line_; }      ///< 0 when not tied to a line
   const std::string& option() const noexcept { return option_; }  ///< "table.key", or "" for syntax errors
@@ -28,6 +33,7 @@ public:
 private:
   std::string file_, option_, problem_;
   std::size_t line_;
+  bool beyond_machine_;
 };
 
 enum class DriverKind { sim, grbl, modbus, arm };
@@ -156,5 +162,15 @@ Config parse_config(std::string_view text, const std::filesystem::path& source);
 
 /// Reads and parses a file; also checks that a [sim] object mesh file exists.
 Config load_config(const std::filesystem::path& file);
+
+/// What a ConfigError from apply_plan names as its file.
+inline constexpr const char* k_plan_source = "request body";
+
+/// The [scan] settings of a plan posted to the API: `config`'s [scan] with
+/// the fields `plan` names read by the same code as the config file's [scan]
+/// table, so the same limits hold and the errors read the same, with the
+/// body's line: "request body:2: scan.levels: must be in [2, 100000] (got 1)".
+/// A field the plan leaves out keeps its configured value. Throws ConfigError.
+ScanConfig apply_plan(const Config& config, const protocol::PlanRequest& plan);
 
 }  // namespace lamina::daemon

@@ -3,6 +3,7 @@
 #include <spdlog/logger.h>
 
 #include "drivers/arm_device.hpp"
+#include "drivers/envelope_guard.hpp"
 #include "drivers/grbl_device.hpp"
 #include "drivers/modbus_device.hpp"
 #include "sim/fault_spec.hpp"
@@ -47,9 +48,7 @@ std::shared_ptr<drivers::Device> make_sim(const Config& config, boost::asio::any
   return sim::SimDevice::create(executor, std::make_unique<sim::Machine>(part, machine), options);
 }
 
-}  // namespace
-
-std::shared_ptr<drivers::Device> make_device(const Config& config, boost::asio::any_io_executor executor,
+std::shared_ptr<drivers::Device> make_driver(const Config& config, boost::asio::any_io_executor executor,
                                              std::shared_ptr<spdlog::logger> log) {
   switch (config.machine.driver) {
     case DriverKind::sim:
@@ -111,6 +110,34 @@ std::shared_ptr<drivers::Device> make_device(const Config& config, boost::asio::
     }
   }
   throw DeviceSetupError("unknown machine.driver");
+}
+
+}  // namespace
+
+protocol::DeviceSummary device_summary(const Config& config, const drivers::DeviceInfo& info) {
+  protocol::DeviceSummary device;
+  device.kind = config.machine.kind == drivers::MachineKind::arm ? "arm" : "table";
+  device.driver = to_string(config.machine.driver);
+  switch (config.machine.driver) {
+    case DriverKind::sim: device.endpoint = "in-process"; break;
+    case DriverKind::grbl:
+    case DriverKind::arm: device.endpoint = config.machine.serial.device; break;
+    case DriverKind::modbus:
+      device.endpoint = config.machine.modbus.transport == ModbusTransport::tcp
+                            ? "tcp:" + config.machine.modbus.host + ":" + std::to_string(config.machine.modbus.port)
+                            : "rtu:" + config.machine.serial.device;
+      break;
+  }
+  device.name = info.name;
+  return device;
+}
+
+std::shared_ptr<drivers::Device> make_device(const Config& config, boost::asio::any_io_executor executor,
+                                             std::shared_ptr<spdlog::logger> log) {
+  // Every driver behind the envelope guard: no move or probe outside the
+  // envelope reaches a driver, whatever its own checks.
+  return std::make_shared<drivers::EnvelopeGuard>(make_driver(config, executor, std::move(log)),
+                                                  config.machine.envelope);
 }
 
 }  // namespace lamina::daemon

@@ -10,6 +10,7 @@
 
 #include "daemon/config.hpp"
 #include "drivers/device.hpp"
+#include "protocol/status.hpp"
 
 namespace spdlog {
 class logger;
@@ -23,6 +24,11 @@ struct DeviceSetupError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// What the status says of the configured machine: its kind, driver and
+/// where it is reached, and the name `info` gives it.
+protocol::DeviceSummary device_summary(const Config& config, const drivers::DeviceInfo& info);
+
+/// The configured driver, wrapped in a drivers::EnvelopeGuard.
 std::shared_ptr<drivers::Device> make_device(const Config& config, boost::asio::any_io_executor executor,
                                              std::shared_ptr<spdlog::logger> log);
 

@@ -13,7 +13,6 @@
 namespace lamina::daemon {
 
 using nlohmann::json;
-using protocol::EventType;
 
 namespace {
 
@@ -28,36 +27,50 @@ reconstruct::MeshFormat to_reconstruct(protocol::MeshFormat format) {
 }
 
 /// The contours of a level as the API shows them: the skin's cleaned,
-/// oriented polygons (shared with the mesh snapshot, not copied) with their
-/// forest. Built when asked: a level's JSON is ~7 times its points' size.
-json contours_json(const reconstruct::LevelVertices& vertices, const std::vector<ScanRecord::ContourNode>& nodes) {
-  json contours = json::array();
+/// oriented polygons (shared with the mesh snapshot) with their forest.
+/// Built when asked: a level's JSON is ~7 times its points' size.
+std::vector<protocol::ContourPayload> contour_payloads(const reconstruct::LevelVertices& vertices,
+                                                       const std::vector<ScanRecord::ContourNode>& nodes) {
+  std::vector<protocol::ContourPayload> contours;
+  contours.reserve(nodes.size());
   for (std::size_t i = 0; i < nodes.size(); ++i) {
     const std::size_t begin = vertices.base.at(i);
     const std::size_t end = i + 1 < vertices.base.size() ? vertices.base[i + 1] : vertices.points.size();
-    json points = json::array();
-    for (std::size_t k = begin; k < end; ++k) points.push_back({vertices.points[k].x, vertices.points[k].y});
-    const auto& node = nodes[i];
-    contours.push_back({{"points", std::move(points)},
-                        {"depth", node.depth},
-                        {"parent", node.parent},
-                        {"wall", node.hole ? "hole" : "outer"},
-                        {"area_mm2", node.area}});
+    protocol::ContourPayload contour;
+    contour.points.reserve(end - begin);
+    for (std::size_t k = begin; k < end; ++k) contour.points.push_back({vertices.points[k].x, vertices.points[k].y});
+    contour.depth = nodes[i].depth;
+    contour.parent = nodes[i].parent;
+    contour.hole = nodes[i].hole;
+    contour.area_mm2 = nodes[i].area;
+    contours.push_back(std::move(contour));
   }
   return contours;
+}
+
+std::vector<std::string> transition_kinds(const reconstruct::SlabReport& slab) {
+  std::vector<std::string> kinds;
+  for (const auto& t : slab.transitions) kinds.emplace_back(reconstruct::to_string(t.kind));
+  return kinds;
 }
 
 }  // namespace
 
 ScanRecord::ScanRecord(std::shared_ptr<protocol::EventHub> hub) : hub_(std::move(hub)) {}
 
-void ScanRecord::begin_scan(const std::string& scan_id, int levels_planned) {
+void ScanRecord::begin_scan(const std::string& scan_id, int levels_planned, const protocol::ScanPlan& plan) {
   std::lock_guard lock(mutex_);
-  const auto revision = status_.mesh_revision;
-  status_ = {};
-  status_.scan_id = scan_id;
-  status_.levels_planned = levels_planned;
-  status_.mesh_revision = revision;
+  protocol::StatusSnapshot next;
+  // The machine is the same one: what the device is and where its stylus
+  // is stay (an empty device line was the status after a first scan).
+  next.device_state = status_.device_state;
+  next.device = status_.device;
+  next.device_position = status_.device_position;
+  next.mesh_revision = status_.mesh_revision;
+  next.scan_id = scan_id;
+  next.levels_planned = levels_planned;
+  next.plan = plan;
+  status_ = std::move(next);
   levels_.clear();
   level_reports_.clear();
   slab_reports_.clear();
@@ -68,24 +81,20 @@ void ScanRecord::begin_scan(const std::string& scan_id, int levels_planned) {
   mesh_.reset();
   check_.reset();
   encoded_.clear();
-  machine_time_s_ = 0;
   probe_moves_ = touches_ = 0;
-  remaining_machine_time_s_.reset();
 }
 
 void ScanRecord::set_state(protocol::ScanState state, const std::string& reason) {
-  json event;
+  protocol::StateEvent event;
   {
     std::lock_guard lock(mutex_);
     status_.state = state;
     status_.fault_reason = state == protocol::ScanState::fault ? reason : std::string();
     if (state == protocol::ScanState::done || state == protocol::ScanState::aborted) status_.current_level_z_mm.reset();
-    event = {{"state", protocol::to_string(state)}, {"scan_id", status_.scan_id},
-             {"levels_planned", status_.levels_planned}};
-    if (!reason.empty()) event["reason"] = reason;
+    event = {state, status_.scan_id, status_.levels_planned, reason};
   }
-  hub_->publish(EventType::state, std::move(event));
-  if (state == protocol::ScanState::fault) hub_->publish(EventType::fault, {{"reason", reason}});
+  hub_->publish(event);
+  if (state == protocol::ScanState::fault) hub_->publish(protocol::FaultEvent{reason});
 }
 
 void ScanRecord::set_levels_planned(int levels_planned) {
@@ -100,9 +109,10 @@ void ScanRecord::level_started(double z) {
     std::lock_guard lock(mutex_);
     status_.current_level_z_mm = z;
     planned = status_.levels_planned;
-    index = levels_.size();
+    // The index it will have: a refined level goes in below levels done.
+    index = static_cast<std::size_t>(std::distance(levels_.begin(), levels_.lower_bound(z)));
   }
-  hub_->publish(EventType::level_started, {{"level", index}, {"z", z}, {"levels_planned", planned}});
+  hub_->publish(protocol::LevelStartedEvent{index, z, planned});
 }
 
 void ScanRecord::set_hits(std::uint64_t count) {
@@ -173,44 +183,43 @@ reconstruct::SkinReport ScanRecord::skin_report_locked() const {
   return report;
 }
 
-void ScanRecord::level_done(const reconstruct::RawLevel& level, const reconstruct::Skin& skin, bool refined) {
+void ScanRecord::level_done(const reconstruct::RawLevel& level, const reconstruct::Skin& skin, bool refined,
+                            std::uint64_t hits) {
   auto snapshot = level_snapshot(skin, level.z);  // outside the lock
-  LevelEntry entry{level.z, refined, nullptr, {}};
+  LevelEntry entry{level.z, refined, hits, nullptr, {}};
   for (const auto& piece : snapshot.mesh->levels)  // the skin's own cleaned contours
     if (piece->z == level.z) entry.vertices = piece;
   if (const auto* prepared = skin.level(level.z)) {
     for (const auto& node : prepared->forest.nodes)
       entry.contours.push_back({node.depth, node.parent, node.kind == reconstruct::WallKind::kHole, node.area});
   }
-  json done, slab_events = json::array(), mesh_event;
+  protocol::LevelDoneEvent done;
+  std::vector<protocol::SlabEvent> slab_events;
+  protocol::MeshEvent mesh_event;
   {
     std::lock_guard lock(mutex_);
     levels_[level.z] = std::move(entry);
     status_.levels_done = static_cast<int>(levels_.size());
     install_locked(std::move(snapshot));
     std::size_t index = static_cast<std::size_t>(std::distance(levels_.begin(), levels_.find(level.z)));
-    done = {{"level", index}, {"z", level.z}, {"contours", level.contours.size()}, {"hits", status_.hits},
-            {"refined", refined}};
+    done = {index,        level.z, level.contours.size(), hits, status_.hits, refined, status_.machine_time_s,
+            status_.remaining_machine_time_s};
     // The slabs touching the new level: below and above it.
     std::size_t i = 0;
     for (auto it = slab_reports_.begin(); it != slab_reports_.end(); ++it, ++i) {
       const auto& slab = it->second;
       if (slab.lower_z != level.z && slab.upper_z != level.z) continue;
-      json kinds = json::array();
-      for (const auto& t : slab.transitions) kinds.push_back(reconstruct::to_string(t.kind));
-      slab_events.push_back(
-          {{"lower", i}, {"upper", i + 1}, {"lower_z", slab.lower_z}, {"upper_z", slab.upper_z},
-           {"transition", kinds}, {"ambiguous", slab.ambiguous}});
+      slab_events.push_back({i, i + 1, slab.lower_z, slab.upper_z, transition_kinds(slab), slab.ambiguous});
     }
-    mesh_event = {{"revision", status_.mesh_revision}, {"triangles", mesh_->triangle_count()}};
+    mesh_event = {status_.mesh_revision, mesh_->triangle_count(), std::nullopt};
   }
-  hub_->publish(EventType::level_done, std::move(done));
-  for (auto& e : slab_events) hub_->publish(EventType::slab, std::move(e));
-  hub_->publish(EventType::mesh, std::move(mesh_event));
+  hub_->publish(done);
+  for (const auto& e : slab_events) hub_->publish(e);
+  hub_->publish(mesh_event);
 }
 
 void ScanRecord::skin_finished(const reconstruct::Skin& skin) {
-  json mesh_event;
+  protocol::MeshEvent mesh_event;
   auto snapshot = full_snapshot(skin);  // the caps are triangulated here, outside the lock
   {
     std::lock_guard lock(mutex_);
@@ -221,19 +230,20 @@ void ScanRecord::skin_finished(const reconstruct::Skin& skin) {
   {
     std::lock_guard lock(mutex_);
     check_ = check;
-    mesh_event = {{"revision", status_.mesh_revision}, {"triangles", mesh_->triangle_count()}, {"closed", check.closed}};
+    mesh_event = {status_.mesh_revision, mesh_->triangle_count(), check.closed};
   }
-  hub_->publish(EventType::mesh, std::move(mesh_event));
+  hub_->publish(mesh_event);
 }
 
 void ScanRecord::refine(double lower_z, double upper_z, double z, const std::string& reason) {
-  json event{{"lower_z", lower_z}, {"upper_z", upper_z}, {"z", z}, {"reason", reason}};
+  const protocol::RefineEvent event{lower_z, upper_z, z, reason};
   {
     std::lock_guard lock(mutex_);
-    refinements_.push_back(event);
+    refinements_.push_back(json(protocol::EventPayload(event)));
+    refinements_.back().erase("type");
     ++status_.levels_planned;
   }
-  hub_->publish(EventType::refine, std::move(event));
+  hub_->publish(event);
 }
 
 void ScanRecord::warning(const std::string& message) {
@@ -242,7 +252,7 @@ void ScanRecord::warning(const std::string& message) {
     status_.warnings.push_back(message);
     if (status_.warnings.size() > 100) status_.warnings.erase(status_.warnings.begin());
   }
-  hub_->publish(EventType::warning, {{"message", message}});
+  hub_->publish(protocol::WarningEvent{message});
 }
 
 void ScanRecord::level_refused(double z, const std::string& reason) {
@@ -260,15 +270,20 @@ void ScanRecord::set_device(const std::string& device_state) {
   status_.device_state = device_state;
 }
 
+void ScanRecord::set_device_summary(const protocol::DeviceSummary& device) {
+  std::lock_guard lock(mutex_);
+  status_.device = device;
+}
+
 void ScanRecord::set_stylus(const std::array<double, 3>& position) {
   std::lock_guard lock(mutex_);
-  device_position_ = position;
+  status_.device_position = position;
 }
 
 void ScanRecord::set_machine_time(double elapsed_s, std::optional<double> remaining_s) {
   std::lock_guard lock(mutex_);
-  machine_time_s_ = elapsed_s;
-  remaining_machine_time_s_ = remaining_s;
+  status_.machine_time_s = elapsed_s;
+  status_.remaining_machine_time_s = remaining_s;
 }
 
 void ScanRecord::count_probe(bool touched) {
@@ -279,11 +294,7 @@ void ScanRecord::count_probe(bool touched) {
 
 protocol::StatusSnapshot ScanRecord::status() const {
   std::lock_guard lock(mutex_);
-  protocol::StatusSnapshot status = status_;
-  status.extra["machine_time_s"] = machine_time_s_;
-  if (remaining_machine_time_s_) status.extra["remaining_machine_time_s"] = *remaining_machine_time_s_;
-  if (device_position_) status.extra["device_position"] = *device_position_;
-  return status;
+  return status_;
 }
 
 std::uint64_t ScanRecord::mesh_revision() const {
@@ -330,26 +341,26 @@ protocol::Result<protocol::EncodedMesh> ScanRecord::encoded_mesh(protocol::MeshF
   return encoded;
 }
 
-json ScanRecord::level_json_locked(std::size_t index) const {
+protocol::LevelPayload ScanRecord::level_payload_locked(std::size_t index) const {
   auto it = levels_.begin();
   std::advance(it, static_cast<std::ptrdiff_t>(index));
   const LevelEntry& entry = it->second;
-  json j{{"index", index}, {"z", entry.z}, {"refined", entry.refined},
-         {"contours", entry.vertices ? contours_json(*entry.vertices, entry.contours) : json::array()}};
-  if (auto found = slab_reports_.find(entry.z); found != slab_reports_.end()) {
-    const auto& slab = found->second;
-    json kinds = json::array();
-    for (const auto& t : slab.transitions) kinds.push_back(reconstruct::to_string(t.kind));
-    j["transition_above"] = {{"kinds", kinds}, {"ambiguous", slab.ambiguous}, {"upper_z", slab.upper_z}};
-  }
-  if (!j.contains("transition_above")) j["transition_above"] = nullptr;
-  return j;
+  protocol::LevelPayload level;
+  level.index = index;
+  level.z = entry.z;
+  level.refined = entry.refined;
+  level.hits = entry.hits;
+  if (entry.vertices) level.contours = contour_payloads(*entry.vertices, entry.contours);
+  if (auto found = slab_reports_.find(entry.z); found != slab_reports_.end())
+    level.transition_above = protocol::TransitionAbove{transition_kinds(found->second), found->second.ambiguous,
+                                                       found->second.upper_z};
+  return level;
 }
 
 json ScanRecord::levels() const {
   std::lock_guard lock(mutex_);
   json all = json::array();
-  for (std::size_t i = 0; i < levels_.size(); ++i) all.push_back(level_json_locked(i));
+  for (std::size_t i = 0; i < levels_.size(); ++i) all.push_back(level_payload_locked(i));
   return all;
 }
 
@@ -359,7 +370,7 @@ protocol::Result<json> ScanRecord::level(std::size_t index) const {
     return protocol::ServiceError{protocol::ServiceErrorKind::not_found,
                                   "no level " + std::to_string(index) + ": " + std::to_string(levels_.size()) +
                                       " levels scanned so far"};
-  return level_json_locked(index);
+  return json(level_payload_locked(index));
 }
 
 json ScanRecord::report() const {
@@ -373,7 +384,7 @@ json ScanRecord::report() const {
     // Counted by this daemon process: after a resume, since the resume.
     // elapsed_s is the in-process machine's own clock, else wall time (a
     // real machine's; a time-scaled lamina-sim ran `time_scale` times more).
-    probing = {{"probe_moves", probe_moves_}, {"touches", touches_}, {"elapsed_s", machine_time_s_}};
+    probing = {{"probe_moves", probe_moves_}, {"touches", touches_}, {"elapsed_s", status_.machine_time_s}};
     check = check_;
     report = skin_report_locked();
     refinements = refinements_;

@@ -25,6 +25,8 @@
 #include <nlohmann/json.hpp>
 
 #include "protocol/event_hub.hpp"
+#include "protocol/level.hpp"
+#include "protocol/plan.hpp"
 #include "protocol/scan_service.hpp"
 #include "reconstruct/contour_set.hpp"
 #include "reconstruct/mesh.hpp"
@@ -38,16 +40,19 @@ public:
   explicit ScanRecord(std::shared_ptr<protocol::EventHub> hub);
 
   // ---- written by the scan session
-  /// A new scan: clears levels, mesh and warnings (the revision keeps growing).
-  void begin_scan(const std::string& scan_id, int levels_planned);
+  /// A new scan with `plan` in force: clears levels, mesh and warnings (the
+  /// revision keeps growing; the device stays as it was).
+  void begin_scan(const std::string& scan_id, int levels_planned, const protocol::ScanPlan& plan);
   void set_state(protocol::ScanState state, const std::string& reason = {});
   void set_levels_planned(int levels_planned);
   void level_started(double z);
   /// The scan's accepted hits: its finished levels' and the current level's.
   void set_hits(std::uint64_t count);
-  /// A level went into the skin: snapshot its contours, the skin's mesh and
-  /// report; publish level_done, slab and mesh events.
-  void level_done(const reconstruct::RawLevel& level, const reconstruct::Skin& skin, bool refined);
+  /// A level went into the skin with `hits` accepted hits of its own:
+  /// snapshot its contours, the skin's mesh and report; publish level_done,
+  /// slab and mesh events.
+  void level_done(const reconstruct::RawLevel& level, const reconstruct::Skin& skin, bool refined,
+                  std::uint64_t hits);
   /// The skin was finished (capped): a last mesh revision.
   void skin_finished(const reconstruct::Skin& skin);
   void refine(double lower_z, double upper_z, double z, const std::string& reason);
@@ -57,6 +62,8 @@ public:
   /// refused_levels, so a mesh without it never passes for a whole one.
   void level_refused(double z, const std::string& reason);
   void set_device(const std::string& device_state);
+  /// Which machine the daemon drives (status `device`).
+  void set_device_summary(const protocol::DeviceSummary& device);
   /// Where the stylus is (status `device_position`), told on every move and probe.
   void set_stylus(const std::array<double, 3>& position);
   void set_machine_time(double elapsed_s, std::optional<double> remaining_s);
@@ -89,10 +96,11 @@ private:
   struct LevelEntry {
     double z = 0;
     bool refined = false;
+    std::uint64_t hits = 0;
     std::shared_ptr<const reconstruct::LevelVertices> vertices;  ///< the skin's cleaned, oriented contours
     std::vector<ContourNode> contours;                           ///< one per contour of `vertices`
   };
-  nlohmann::json level_json_locked(std::size_t index) const;
+  protocol::LevelPayload level_payload_locked(std::size_t index) const;
   /// What a new revision publishes, taken from the skin outside the lock:
   /// after a level, only the reports that level changed (copying the whole
   /// report per level grew with the skin); after finish, all of them.
@@ -113,10 +121,7 @@ private:
   std::shared_ptr<protocol::EventHub> hub_;
   mutable std::mutex mutex_;
   protocol::StatusSnapshot status_;
-  double machine_time_s_ = 0;
   std::uint64_t probe_moves_ = 0, touches_ = 0;  ///< by this process (since start or resume)
-  std::optional<double> remaining_machine_time_s_;
-  std::optional<std::array<double, 3>> device_position_;
   std::map<double, LevelEntry> levels_;  ///< by z
   std::map<double, reconstruct::LevelReport> level_reports_;  ///< the skin's, by z
   std::map<double, reconstruct::SlabReport> slab_reports_;    ///< the skin's, by lower z

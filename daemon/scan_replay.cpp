@@ -35,7 +35,7 @@ std::optional<std::string> ScanSession::resume_from_journal() {
     if (std::holds_alternative<journal::ScanEnd>(records.back())) return std::nullopt;  // newest scan is finished
 
     // The scan goes on with the settings it began with.
-    Config settings = config_;
+    Config settings = configured_;
     try {
       const auto restore = restore_scan_settings(std::get<journal::ScanStart>(records.front()).plan, settings);
       if (!restore.resumable) {
@@ -54,7 +54,7 @@ std::optional<std::string> ScanSession::resume_from_journal() {
       if (parts_.log)
         parts_.log->warn("scan {}: cannot read its journaled settings ({}): resuming with the config's",
                          dir->filename().string(), e.what());
-      settings = config_;
+      settings = configured_;
     }
     adopt_settings(settings);
 
@@ -71,7 +71,7 @@ std::optional<std::string> ScanSession::resume_from_journal() {
     const auto& start = std::get<journal::ScanStart>(replay.records.front());
     run->planned = start.levels;
     run->frame = make_plane_frame(config_.scan.normal).value_or(PlaneFrame{});
-    parts_.record->begin_scan(run->id, static_cast<int>(run->planned.size()));
+    parts_.record->begin_scan(run->id, static_cast<int>(run->planned.size()), to_plan(config_.scan));
 
     // Completed levels go back into the skin in the order they were
     // finished, which is the order the uninterrupted scan used.
@@ -104,7 +104,8 @@ std::optional<std::string> ScanSession::resume_from_journal() {
           if (auto added = run->skin.add_level(*raw)) {
             replayed_hits += level->second.hits.size();
             run->done[z] = done_level(level->second.hits);
-            parts_.record->level_done(*raw, run->skin, level->second.refined);
+            parts_.record->set_hits(replayed_hits);
+            parts_.record->level_done(*raw, run->skin, level->second.refined, level->second.hits.size());
           } else {
             parts_.record->level_refused(z, "refused by the skin: " + added.error->message);
             run->refused.insert(z);

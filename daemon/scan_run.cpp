@@ -9,6 +9,7 @@
 #include <spdlog/logger.h>
 
 #include "daemon/scan_parts.hpp"
+#include "drivers/envelope_guard.hpp"
 #include "drivers/sync.hpp"
 #include "sim/sim_device.hpp"
 
@@ -41,7 +42,9 @@ namespace {
 /// The in-process machine's own clock, s: it runs `sim.time_scale` times
 /// faster than real time, or does not wait at all.
 std::optional<double> sim_clock_s(const std::shared_ptr<drivers::Device>& device) {
-  auto sim = std::dynamic_pointer_cast<sim::SimDevice>(device);
+  // make_device wraps every driver in an EnvelopeGuard.
+  const auto guard = std::dynamic_pointer_cast<drivers::EnvelopeGuard>(device);
+  auto sim = std::dynamic_pointer_cast<sim::SimDevice>(guard ? guard->inner() : device);
   if (!sim) return std::nullopt;
   auto t = drivers::wait<double>([&](auto handler) { sim->machine_time(handler); });
   if (!t) return std::nullopt;
@@ -91,7 +94,14 @@ void ScanSession::run_scan(Run& run) {
       return false;
     }
     run.done[level.z] = done_level(level.hits);
-    parts_.record->level_done(*raw, run.skin, level.refined);
+    // Machine time so far, and the planned levels not yet done at the mean
+    // cost of those that are: level_done carries both.
+    std::size_t remaining = 0;
+    for (const double z : run.planned) remaining += !run.done.count(z) && !run.refused.count(z);
+    const double elapsed = machine_elapsed_s(run);
+    parts_.record->set_machine_time(elapsed,
+                                    elapsed / static_cast<double>(run.done.size()) * static_cast<double>(remaining));
+    parts_.record->level_done(*raw, run.skin, level.refined, level.hits.size());
     return true;
   };
   // The fsync a level end owes, once its mesh revision is out and before
@@ -162,8 +172,6 @@ void ScanSession::run_scan(Run& run) {
     if (!added) continue;
     if (previous && !refine(*previous, z, 0)) break;
     previous = z;
-    const double elapsed = machine_elapsed_s(run);
-    parts_.record->set_machine_time(elapsed, elapsed / static_cast<double>(i + 1) * static_cast<double>(run.planned.size() - i - 1));
   }
 
   bool aborted = false, shutting_down = false;

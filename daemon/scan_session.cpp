@@ -6,6 +6,7 @@
 
 #include <spdlog/logger.h>
 
+#include "daemon/device_factory.hpp"
 #include "daemon/planner.hpp"
 #include "daemon/scan_parts.hpp"
 #include "daemon/scan_settings.hpp"
@@ -32,7 +33,8 @@ std::string new_scan_id() {
 
 }  // namespace
 
-ScanSession::ScanSession(Config config, ScanSessionParts parts) : config_(std::move(config)), parts_(std::move(parts)) {}
+ScanSession::ScanSession(Config config, ScanSessionParts parts)
+    : configured_(config), config_(std::move(config)), parts_(std::move(parts)) {}
 
 void ScanSession::adopt_settings(const Config& config) {
   // Only between scans (no worker runs): the walker and the assembler are
@@ -68,31 +70,50 @@ void ScanSession::set_results_dir(std::filesystem::path dir) {
   results_dir_ = std::move(dir);
 }
 
+namespace {
+
+/// What the session has the machine do in each scan state (status
+/// `device_state`, in drivers::DeviceState's words).
+std::string device_state_in(ScanState state, drivers::MachineKind kind, const std::string& reason) {
+  switch (state) {
+    case ScanState::homing: return "homing";
+    case ScanState::scanning:
+    case ScanState::refining: return kind == drivers::MachineKind::arm ? "streaming" : "probing";
+    case ScanState::paused: return "hold";
+    case ScanState::fault: return "alarm: " + reason;
+    case ScanState::idle:
+    case ScanState::done:
+    case ScanState::aborted: return "idle";
+  }
+  return "idle";
+}
+
+}  // namespace
+
 void ScanSession::set_state(ScanState state, const std::string& reason) {
   {
     std::lock_guard lock(mutex_);
     state_ = state;
   }
   changed_.notify_all();
+  parts_.record->set_device(device_state_in(state, config_.machine.kind, reason));
   parts_.record->set_state(state, reason);
 }
 
-protocol::Result<std::string> ScanSession::start(const std::optional<nlohmann::json>& plan) {
-  Config config = config_;
+protocol::Result<std::string> ScanSession::start(const std::optional<protocol::PlanRequest>& plan) {
+  // Each scan starts from the configured plan: a posted plan's fields apply
+  // to its own scan only, read by the config file's own [scan] reader.
+  Config config = configured_;
   if (plan) {
-    // The plan overrides the configured [scan] fields it names (validated by
-    // protocol::validate_plan before it gets here).
-    const auto& p = *plan;
-    if (p.contains("z_min")) config.scan.z_min = p["z_min"].get<double>();
-    if (p.contains("z_max")) config.scan.z_max = p["z_max"].get<double>();
-    if (p.contains("spacing")) config.scan.spacing = p["spacing"].get<double>(), config.scan.levels.reset();
-    if (p.contains("levels")) config.scan.levels = p["levels"].get<int>(), config.scan.spacing.reset();
-    if (p.contains("point_spacing")) config.scan.point_spacing = p["point_spacing"].get<double>();
-    if (p.contains("adaptive")) config.scan.adaptive = p["adaptive"].get<bool>();
-    if (p.contains("max_refine_depth")) config.scan.max_refine_depth = p["max_refine_depth"].get<int>();
+    try {
+      config.scan = apply_plan(configured_, *plan);
+    } catch (const ConfigError& e) {
+      std::string field = e.option();
+      if (field.starts_with("scan.")) field.erase(0, 5);
+      return ServiceError{e.beyond_machine() ? ServiceErrorKind::unprocessable : ServiceErrorKind::invalid_argument,
+                          e.what(), field};
+    }
   }
-  if (!(config.scan.z_min < config.scan.z_max))
-    return ServiceError{ServiceErrorKind::unprocessable, "plan refused: z_min must be below z_max"};
   auto plan_check = LevelPlan::make(config);  // refuses a plan reaching outside the envelope
   if (!plan_check) return ServiceError{ServiceErrorKind::unprocessable, "plan refused: " + plan_check.error().message};
   auto run = std::make_unique<Run>();
@@ -117,7 +138,7 @@ protocol::Result<std::string> ScanSession::start(const std::optional<nlohmann::j
     return ServiceError{ServiceErrorKind::internal, r.error().message};
   adopt_settings(config);
   const std::string id = run->id;
-  parts_.record->begin_scan(run->id, static_cast<int>(run->planned.size()));
+  parts_.record->begin_scan(run->id, static_cast<int>(run->planned.size()), to_plan(config_.scan));
   launch(std::move(run));
   return id;
 }
@@ -239,6 +260,7 @@ bool ScanSession::fault(Run& run, const drivers::Error& raised) {
     auto opened = drivers::wait<void>([&](auto handler) { parts_.device->open(handler); });
     if (opened) {
       if (parts_.log) parts_.log->info("machine: {}", parts_.device->info().name);
+      parts_.record->set_device_summary(device_summary(config_, parts_.device->info()));
       return true;
     }
     error = opened.error();

@@ -87,7 +87,8 @@ public:
   ScanSession(Config config, ScanSessionParts parts);
   ~ScanSession() override;  ///< aborts a running scan and joins its thread
 
-  protocol::Result<std::string> start(const std::optional<nlohmann::json>& plan) override;
+  /// A posted plan's fields replace the configured ones for this scan only.
+  protocol::Result<std::string> start(const std::optional<protocol::PlanRequest>& plan) override;
   protocol::Result<void> pause() override;
   protocol::Result<void> resume() override;
   protocol::Result<void> abort() override;
@@ -146,7 +147,8 @@ private:
   double machine_elapsed_s(const Run& run) const;
   void set_state(protocol::ScanState state, const std::string& reason = {});
 
-  Config config_;
+  const Config configured_;  ///< the config file's: each new scan starts from it
+  Config config_;            ///< the running (or last) scan's: [scan] and [probe] as it applies them
   AssemblerFactory assembler_factory_;
   ScanSessionParts parts_;
   mutable std::mutex mutex_;

@@ -36,6 +36,25 @@ void take(const json& from, const char* table, const char* key, T& value, Get ge
 
 }  // namespace
 
+protocol::ScanPlan to_plan(const ScanConfig& s) {
+  protocol::ScanPlan plan;
+  plan.normal = {s.normal.x, s.normal.y, s.normal.z};
+  plan.z_min = s.z_min;
+  plan.z_max = s.z_max;
+  plan.spacing = s.spacing;
+  plan.levels = s.levels;
+  plan.strategy = to_string(s.strategy);
+  plan.point_spacing = s.point_spacing;
+  plan.region_min = {s.region_min[0], s.region_min[1]};
+  plan.region_max = {s.region_max[0], s.region_max[1]};
+  plan.adaptive = s.adaptive;
+  plan.max_refine_depth = s.max_refine_depth;
+  plan.gap_factor = s.gap_factor;
+  plan.outlier_distance = s.outlier_distance;
+  plan.curvature_spacing = s.curvature_spacing;
+  return plan;
+}
+
 json scan_settings(const Config& config) {
   const auto& s = config.scan;
   const auto& p = config.probe;

@@ -16,11 +16,15 @@
 #include <nlohmann/json.hpp>
 
 #include "daemon/config.hpp"
+#include "protocol/plan.hpp"
 
 namespace lamina::daemon {
 
 /// {"z_min", "z_max", "scan": {...}, "probe": {...}, "machine": {"kind"}}.
 nlohmann::json scan_settings(const Config& config);
+
+/// The [scan] settings as the API shows them (status `plan`).
+protocol::ScanPlan to_plan(const ScanConfig& scan);
 
 struct SettingsRestore {
   bool resumable = true;

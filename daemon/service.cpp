@@ -15,7 +15,7 @@ protocol::Result<protocol::EncodedMesh> DaemonService::mesh(protocol::MeshFormat
 protocol::Result<nlohmann::json> DaemonService::levels() const { return record_->levels(); }
 protocol::Result<nlohmann::json> DaemonService::level(std::size_t index) const { return record_->level(index); }
 protocol::Result<nlohmann::json> DaemonService::report() const { return record_->report(); }
-protocol::Result<std::string> DaemonService::start_scan(const std::optional<nlohmann::json>& plan) {
+protocol::Result<std::string> DaemonService::start_scan(const std::optional<protocol::PlanRequest>& plan) {
   return control_->start(plan);
 }
 protocol::Result<void> DaemonService::pause() { return control_->pause(); }

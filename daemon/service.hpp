@@ -18,7 +18,7 @@ namespace lamina::daemon {
 class ScanControl {
 public:
   virtual ~ScanControl() = default;
-  virtual protocol::Result<std::string> start(const std::optional<nlohmann::json>& plan) = 0;
+  virtual protocol::Result<std::string> start(const std::optional<protocol::PlanRequest>& plan) = 0;
   virtual protocol::Result<void> pause() = 0;
   virtual protocol::Result<void> resume() = 0;
   virtual protocol::Result<void> abort() = 0;
@@ -36,7 +36,7 @@ public:
   protocol::Result<nlohmann::json> levels() const override;
   protocol::Result<nlohmann::json> level(std::size_t index) const override;
   protocol::Result<nlohmann::json> report() const override;
-  protocol::Result<std::string> start_scan(const std::optional<nlohmann::json>& plan) override;
+  protocol::Result<std::string> start_scan(const std::optional<protocol::PlanRequest>& plan) override;
   protocol::Result<void> pause() override;
   protocol::Result<void> resume() override;
   protocol::Result<void> abort() override;

@@ -1,8 +1,9 @@
 #pragma once
 // A Device decorator that refuses any move or probe whose target lies outside
 // the work envelope before the wrapped driver sees it (DESIGN.md section 5:
-// never command a move outside). The daemon wraps every driver in one, so
-// the rule holds even for a driver that forgets its own check.
+// never command a move outside). The daemon wraps every driver in one
+// (daemon/device_factory.cpp, make_device), so the rule holds even for a
+// driver that forgets its own check.
 
 #include <memory>
 
@@ -30,6 +31,8 @@ public:
   void stop_stream() override;
 
   const Envelope& envelope() const noexcept { return envelope_; }
+  /// The driver it guards (for what the Device interface does not reach).
+  const std::shared_ptr<Device>& inner() const noexcept { return inner_; }
 
 private:
   std::shared_ptr<Device> inner_;

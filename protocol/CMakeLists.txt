@@ -4,6 +4,10 @@
 lamina_add_library(lamina_protocol
   SOURCES
     role.cpp
+    plan.cpp
+    status.cpp
+    events.cpp
+    level.cpp
     scan_service.cpp
     event_hub.cpp
     sha256.cpp
@@ -20,9 +24,10 @@ lamina_add_library(lamina_protocol
     spdlog::spdlog
   PRIVATE_DEPS
     lamina_view
+    OpenSSL::Crypto
 )
 
 lamina_add_executable(laminactl
   SOURCES laminactl_main.cpp
-  DEPS lamina_protocol
+  DEPS lamina_protocol Boost::program_options
 )

@@ -4,22 +4,12 @@
 
 namespace lamina::protocol {
 
-const char* to_string(EventType type) noexcept {
-  switch (type) {
-    case EventType::state: return "state";
-    case EventType::level_started: return "level_started";
-    case EventType::level_done: return "level_done";
-    case EventType::slab: return "slab";
-    case EventType::mesh: return "mesh";
-    case EventType::refine: return "refine";
-    case EventType::warning: return "warning";
-    case EventType::fault: return "fault";
-    case EventType::resync: return "resync";
-  }
-  return "warning";
-}
-
 EventHub::EventHub(EventHubOptions options) : options_(options) {}
+
+std::uint64_t EventHub::publish(const EventPayload& payload) {
+  nlohmann::json fields = payload;
+  return publish(type_of(payload), std::move(fields));
+}
 
 std::uint64_t EventHub::publish(EventType type, nlohmann::json fields) {
   if (!fields.is_object()) fields = nlohmann::json::object();
@@ -45,9 +35,8 @@ std::uint64_t EventHub::publish(EventType type, nlohmann::json fields) {
 }
 
 std::shared_ptr<const std::string> EventHub::make_resync_locked() const {
-  const nlohmann::json event = {{"type", to_string(EventType::resync)},
-                                {"latest", latest_seq_},
-                                {"oldest", history_.empty() ? 0 : history_.front().seq}};
+  const nlohmann::json event =
+      EventPayload(ResyncEvent{latest_seq_, history_.empty() ? std::uint64_t{0} : history_.front().seq});
   return std::make_shared<const std::string>(event.dump());
 }
 

@@ -6,8 +6,9 @@
 //                               history (bounded)             queue drops the client)
 //                                  └── subscribe(since=N) replays N+1.. or sends resync
 //
-// Every event is one JSON object {"seq": N, "type": "...", ...fields}, serialized
-// once and shared by all subscribers. publish() costs one serialization plus,
+// Every event is one JSON object {"seq": N, "type": "...", ...fields} (the
+// payload types of protocol/events.hpp), serialized once and shared by all
+// subscribers. publish() costs one serialization plus,
 // per subscriber, a lock and a push; it never waits for a network write.
 
 #include <cstdint>
@@ -21,22 +22,9 @@
 
 #include <nlohmann/json.hpp>
 
-namespace lamina::protocol {
+#include "protocol/events.hpp"
 
-/// The event types of DESIGN.md section 4.3, plus resync (sent by the hub
-/// itself when a reconnecting client asks for events it no longer has).
-/// Suggested fields (the daemon may add more; laminactl watch reads these):
-///   state         state, scan_id, levels_planned, [reason]
-///   level_started level (index), z, levels_planned
-///   level_done    level, z, contours, hits
-///   slab          lower, upper (level indices), transition, ambiguous (bool)
-///   mesh          revision, triangles
-///   refine        lower, upper, z (the inserted level)
-///   warning       message
-///   fault         reason
-///   resync        latest (seq), oldest (oldest seq still in history, 0 if none)
-enum class EventType { state, level_started, level_done, slab, mesh, refine, warning, fault, resync };
-const char* to_string(EventType type) noexcept;
+namespace lamina::protocol {
 
 /// Receives serialized events. deliver() is called with the hub's lock held:
 /// it must not block nor call back into the hub.
@@ -54,8 +42,11 @@ class EventHub {
  public:
   explicit EventHub(EventHubOptions options = {});
 
-  /// Assigns the next sequence number (from 1), stores, and fans out. `fields`
-  /// must be a JSON object (or null); its "seq" and "type" keys are overwritten.
+  /// Assigns the next sequence number (from 1), stores, and fans out.
+  std::uint64_t publish(const EventPayload& payload);
+  /// The same with raw fields, for tests of the stream itself: `fields` must
+  /// be a JSON object (or null); its "seq" and "type" keys are overwritten.
+  /// The daemon and the fake service publish payloads.
   std::uint64_t publish(EventType type, nlohmann::json fields = nlohmann::json::object());
 
   /// Registers `subscriber` (held weakly: it unsubscribes by dying). With

@@ -8,18 +8,24 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <optional>
 #include <sstream>
 #include <string>
 #include <string_view>
 #include <thread>
+#include <typeinfo>
 #include <vector>
 
+#include <boost/program_options.hpp>
 #include <nlohmann/json.hpp>
 
 #include "lamina/version.hpp"
 #include "protocol/client.hpp"
+#include "protocol/events.hpp"
+#include "protocol/level.hpp"
 #include "protocol/role.hpp"
+#include "protocol/status.hpp"
 #include "protocol/tokens.hpp"
 
 namespace {
@@ -68,7 +74,8 @@ struct UsageError {
 struct Arguments {
   std::string url;
   std::string token;
-  std::vector<std::string> words;  ///< command words and their own flags, in order
+  std::vector<std::string> words;            ///< the command words, in order
+  std::map<std::string, std::string> given;  ///< the command's own options given ("--format" -> "stl"; "" for a flag)
 };
 
 int exit_for_status(int status) {
@@ -90,12 +97,25 @@ int report_refusal(const HttpReply& reply) {
   return exit_for_status(reply.status);
 }
 
-std::string format_z(const json& value) {
-  if (!value.is_number()) return "-";
+std::string format_z(std::optional<double> z) {
+  if (!z) return "-";
   char text[32];
-  std::snprintf(text, sizeof text, "%.3f mm", value.get<double>());
+  std::snprintf(text, sizeof text, "%.3f mm", *z);
   return text;
 }
+
+/// Machine time as a technician reads it: "2 h 05 min", "3 min 07 s", "12.4 s".
+std::string format_duration(double seconds) {
+  if (!(seconds >= 0)) return "-";
+  char text[48];
+  const long whole = static_cast<long>(seconds + 0.5);
+  if (seconds >= 3600) std::snprintf(text, sizeof text, "%ld h %02ld min", whole / 3600, (whole % 3600) / 60);
+  else if (seconds >= 60) std::snprintf(text, sizeof text, "%ld min %02ld s", whole / 60, whole % 60);
+  else std::snprintf(text, sizeof text, "%.1f s", seconds);
+  return text;
+}
+
+std::string format_duration(std::optional<double> seconds) { return seconds ? format_duration(*seconds) : "-"; }
 
 std::string bar(int done, int planned, int width = 24) {
   const int filled = planned > 0 ? std::min(width, done * width / planned) : 0;
@@ -125,26 +145,50 @@ std::optional<json> parse_json_reply(const HttpReply& reply) {
 int print_status(Client& client, bool raw) {
   const HttpReply reply = client.call("GET", "/api/v1/status");
   if (reply.status != 200) return report_refusal(reply);
-  const auto status = parse_json_reply(reply);
-  if (!status || !status->is_object()) {
+  const auto body = parse_json_reply(reply);
+  if (!body || !body->is_object()) {
     std::fprintf(stderr, "laminactl: the status is not JSON\n");
     return k_server_error;
   }
   if (raw) {
-    std::printf("%s\n", status->dump(2).c_str());
+    std::printf("%s\n", body->dump(2).c_str());
     return k_ok;
   }
-  const json& s = *status;
-  std::printf("state:          %s\n", s.value("state", "?").c_str());
-  std::printf("scan:           %s\n", s.value("scan_id", "").empty() ? "-" : s.value("scan_id", "").c_str());
-  std::printf("levels:         %d / %d\n", s.value("levels_done", 0), s.value("levels_planned", 0));
-  std::printf("hits:           %llu\n", static_cast<unsigned long long>(s.value("hits", 0ULL)));
-  std::printf("current level:  %s\n", format_z(s.value("current_level_z", json())).c_str());
-  std::printf("device:         %s\n", s.value("device_state", "").c_str());
-  std::printf("mesh revision:  %llu\n", static_cast<unsigned long long>(s.value("mesh_revision", 0ULL)));
-  if (s.contains("fault_reason")) std::printf("fault:          %s\n", s.value("fault_reason", "").c_str());
-  for (const auto& warning : s.value("warnings", json::array()))
-    std::printf("warning:        %s\n", warning.is_string() ? warning.get<std::string>().c_str() : warning.dump().c_str());
+  lamina::protocol::StatusSnapshot s;
+  try {
+    s = body->get<lamina::protocol::StatusSnapshot>();
+  } catch (const json::exception& error) {
+    std::fprintf(stderr, "laminactl: the status is not what this laminactl reads: %s\n", error.what());
+    return k_server_error;
+  }
+  std::printf("state:          %s\n", lamina::protocol::to_string(s.state));
+  std::printf("scan:           %s\n", s.scan_id.empty() ? "-" : s.scan_id.c_str());
+  std::printf("levels:         %d / %d\n", s.levels_done, s.levels_planned);
+  std::printf("hits:           %llu\n", static_cast<unsigned long long>(s.hits));
+  std::printf("current level:  %s\n", format_z(s.current_level_z_mm).c_str());
+  const auto& d = s.device;
+  std::string device = d.kind.empty() ? "-" : d.kind;
+  if (!d.driver.empty()) device += ", " + d.driver;
+  if (!d.endpoint.empty()) device += " at " + d.endpoint;
+  std::printf("device:         %s (%s)\n", device.c_str(), s.device_state.empty() ? "-" : s.device_state.c_str());
+  if (s.device_position) {
+    const auto& p = *s.device_position;
+    std::printf("stylus:         X %.3f  Y %.3f  Z %.3f mm\n", p[0], p[1], p[2]);
+  } else {
+    std::printf("stylus:         -\n");
+  }
+  std::printf("machine time:   %s (remaining %s)\n", format_duration(s.machine_time_s).c_str(),
+              format_duration(s.remaining_machine_time_s).c_str());
+  std::printf("mesh revision:  %llu\n", static_cast<unsigned long long>(s.mesh_revision));
+  if (s.plan) {
+    const auto& p = *s.plan;
+    const std::string levels = p.levels ? std::to_string(*p.levels) + " levels" : "";
+    char spacing[32] = "";
+    if (p.spacing) std::snprintf(spacing, sizeof spacing, "every %g mm", *p.spacing);
+    std::printf("plan:           %s, z %g to %g mm, %s%s\n", p.strategy.c_str(), p.z_min, p.z_max, levels.c_str(), spacing);
+  }
+  if (!s.fault_reason.empty()) std::printf("fault:          %s\n", s.fault_reason.c_str());
+  for (const auto& warning : s.warnings) std::printf("warning:        %s\n", warning.c_str());
   return k_ok;
 }
 
@@ -195,15 +239,24 @@ int print_levels(Client& client, bool raw) {
     std::printf("%s\n", levels->dump(2).c_str());
     return k_ok;
   }
-  std::printf("%5s  %12s  %8s  %s\n", "level", "z", "contours", "transition to the level above");
-  std::size_t index = 0;
-  for (const json& level : *levels) {
-    const json contours = level.value("contours", json());
-    const std::size_t count = contours.is_array() ? contours.size() : contours.is_number() ? contours.get<std::size_t>() : 0;
-    const json transition = level.value("transition", json());
-    std::printf("%5zu  %12s  %8zu  %s\n", level.value("index", index), format_z(level.value("z", json())).c_str(), count,
-                transition.is_string() ? transition.get<std::string>().c_str() : transition.is_null() ? "-" : transition.dump().c_str());
-    ++index;
+  std::printf("%5s  %12s  %8s  %6s  %s\n", "level", "z", "contours", "hits", "transition to the level above");
+  for (const json& entry : *levels) {
+    lamina::protocol::LevelPayload level;
+    try {
+      level = entry.get<lamina::protocol::LevelPayload>();
+    } catch (const json::exception& error) {
+      std::fprintf(stderr, "laminactl: a level is not what this laminactl reads: %s\n", error.what());
+      return k_server_error;
+    }
+    std::string transition = "-";
+    if (level.transition_above) {
+      transition.clear();
+      for (const auto& kind : level.transition_above->kinds) transition += (transition.empty() ? "" : ", ") + kind;
+      if (transition.empty()) transition = "(none)";
+      if (level.transition_above->ambiguous) transition += " (ambiguous)";
+    }
+    std::printf("%5zu  %12s  %8zu  %6llu  %s\n", level.index, format_z(level.z).c_str(), level.contours.size(),
+                static_cast<unsigned long long>(level.hits), transition.c_str());
   }
   return k_ok;
 }
@@ -254,12 +307,22 @@ class Watcher {
   int refresh_status() {
     const HttpReply reply = client_.call("GET", "/api/v1/status");
     if (reply.status != 200) return report_refusal(reply);
-    const auto status = parse_json_reply(reply);
-    if (!status || !status->is_object()) return k_server_error;
-    levels_done_ = status->value("levels_done", 0);
-    levels_planned_ = status->value("levels_planned", 0);
-    hits_ = status->value("hits", 0ULL);
-    set_state(status->value("state", "idle"), status->value("fault_reason", ""));
+    const auto body = parse_json_reply(reply);
+    if (!body || !body->is_object()) return k_server_error;
+    lamina::protocol::StatusSnapshot status;
+    try {
+      status = body->get<lamina::protocol::StatusSnapshot>();
+    } catch (const json::exception& error) {
+      std::fprintf(stderr, "\nlaminactl: the status is not what this laminactl reads: %s\n", error.what());
+      return k_server_error;
+    }
+    levels_done_ = status.levels_done;
+    levels_planned_ = status.levels_planned;
+    hits_ = status.hits;
+    machine_time_s_ = status.machine_time_s;
+    remaining_s_ = status.remaining_machine_time_s;
+    current_z_ = status.current_level_z_mm;
+    set_state(lamina::protocol::to_string(status.state), status.fault_reason);
     return k_ok;
   }
 
@@ -269,7 +332,8 @@ class Watcher {
     if (state == "done") {
       finished_ = true;
       finish_code_ = k_ok;
-      line("scan done: " + std::to_string(levels_done_) + " levels");
+      line("scan done: " + std::to_string(levels_done_) + " levels, " + std::to_string(hits_) + " hits, machine time " +
+           format_duration(machine_time_s_));
     } else if (state == "fault" || state == "aborted") {
       finished_ = true;
       finish_code_ = k_scan_failed;
@@ -277,46 +341,56 @@ class Watcher {
   }
 
   void handle(const std::string& text) {
-    const json event = json::parse(text, nullptr, false);
-    if (!event.is_object()) return;
-    if (event.contains("seq") && event["seq"].is_number_unsigned()) last_seq_ = event["seq"].get<std::uint64_t>();
-    const std::string type = event.value("type", "");
-    if (type == "state") {
-      levels_planned_ = event.value("levels_planned", levels_planned_);
-      set_state(event.value("state", state_), event.value("reason", ""));
-    } else if (type == "level_started") {
-      levels_planned_ = event.value("levels_planned", levels_planned_);
-      current_z_ = event.value("z", json());
+    namespace p = lamina::protocol;
+    const json body = json::parse(text, nullptr, false);
+    if (!body.is_object()) return;
+    p::Event event;
+    try {
+      event = body.get<p::Event>();
+    } catch (const json::exception&) {
+      return;  // an event this laminactl does not know (a newer daemon's): nothing to show
+    }
+    if (event.seq != 0) last_seq_ = event.seq;
+    if (const auto* e = std::get_if<p::StateEvent>(&event.payload)) {
+      if (e->levels_planned > 0) levels_planned_ = e->levels_planned;
+      set_state(p::to_string(e->state), e->reason);
+    } else if (const auto* e = std::get_if<p::LevelStartedEvent>(&event.payload)) {
+      levels_planned_ = e->levels_planned;
+      current_z_ = e->z;
       draw_bar();
-    } else if (type == "level_done") {
+    } else if (const auto* e = std::get_if<p::LevelDoneEvent>(&event.payload)) {
       ++levels_done_;
-      levels_done_ = std::max(levels_done_, event.value("level", -1) + 1);
-      hits_ += event.value("hits", 0ULL);
-      char text_line[256];
-      std::snprintf(text_line, sizeof text_line, "level %3d/%-3d z=%-12s %s %d contour(s), %llu hits",
-                    event.value("level", levels_done_ - 1), levels_planned_, format_z(event.value("z", json())).c_str(),
-                    bar(levels_done_, levels_planned_).c_str(), event.value("contours", 0),
-                    static_cast<unsigned long long>(event.value("hits", 0ULL)));
+      hits_ = e->scan_hits != 0 ? e->scan_hits : hits_ + e->hits;
+      machine_time_s_ = e->machine_time_s;
+      remaining_s_ = e->remaining_machine_time_s;
+      char text_line[320];
+      std::snprintf(text_line, sizeof text_line,
+                    "level %3zu/%-3d z=%-12s %s %zu contour(s), %llu hits%s  machine %s, remaining %s",
+                    e->level + 1, levels_planned_, format_z(e->z).c_str(), bar(levels_done_, levels_planned_).c_str(),
+                    e->contours, static_cast<unsigned long long>(e->hits), e->refined ? " (refined)" : "",
+                    format_duration(e->machine_time_s).c_str(), format_duration(e->remaining_machine_time_s).c_str());
       line(text_line);
-    } else if (type == "slab") {
-      std::string text_line = "  slab " + std::to_string(event.value("lower", -1)) + "-" +
-                              std::to_string(event.value("upper", -1)) + ": " + event.value("transition", "?");
-      if (event.value("ambiguous", false)) text_line += " (ambiguous)";
+    } else if (const auto* e = std::get_if<p::SlabEvent>(&event.payload)) {
+      std::string kinds;
+      for (const auto& kind : e->transition) kinds += (kinds.empty() ? "" : ", ") + kind;
+      std::string text_line = "  slab " + std::to_string(e->lower) + "-" + std::to_string(e->upper) + ": " +
+                              (kinds.empty() ? "(none)" : kinds);
+      if (e->ambiguous) text_line += " (ambiguous)";
       line(text_line);
-    } else if (type == "refine") {
-      line("  refine: a level inserted at z=" + format_z(event.value("z", json())) + " between levels " +
-           std::to_string(event.value("lower", -1)) + " and " + std::to_string(event.value("upper", -1)));
-    } else if (type == "mesh") {
-      mesh_revision_ = event.value("revision", mesh_revision_);
+    } else if (const auto* e = std::get_if<p::RefineEvent>(&event.payload)) {
+      line("  refine: a level inserted at z=" + format_z(e->z) + " between z=" + format_z(e->lower_z) + " and z=" +
+           format_z(e->upper_z) + (e->reason.empty() ? "" : " (" + e->reason + ")"));
+    } else if (const auto* e = std::get_if<p::MeshEvent>(&event.payload)) {
+      mesh_revision_ = e->revision;
       draw_bar();
-    } else if (type == "warning") {
-      line("warning: " + event.value("message", text));
-    } else if (type == "fault") {
-      line("fault: " + event.value("reason", text));
-    } else if (type == "resync") {
+    } else if (const auto* e = std::get_if<p::WarningEvent>(&event.payload)) {
+      line("warning: " + e->message);
+    } else if (const auto* e = std::get_if<p::FaultEvent>(&event.payload)) {
+      line("fault: " + e->reason);
+    } else if (const auto* e = std::get_if<p::ResyncEvent>(&event.payload)) {
       line("(missed events while disconnected; resynchronised from the status)");
       refresh_status();
-      if (event.contains("latest") && event["latest"].is_number_unsigned()) last_seq_ = event["latest"].get<std::uint64_t>();
+      last_seq_ = e->latest;
     }
   }
 
@@ -332,8 +406,10 @@ class Watcher {
       std::fflush(stdout);
       return;
     }
-    std::printf("\r\x1b[2K%s %d/%d levels  z=%s  mesh r%llu", bar(levels_done_, levels_planned_).c_str(), levels_done_,
-                levels_planned_, format_z(current_z_).c_str(), static_cast<unsigned long long>(mesh_revision_));
+    std::printf("\r\x1b[2K%s %d/%d levels  z=%s  %llu hits  machine %s, remaining %s  mesh r%llu",
+                bar(levels_done_, levels_planned_).c_str(), levels_done_, levels_planned_, format_z(current_z_).c_str(),
+                hits_, format_duration(machine_time_s_).c_str(), format_duration(remaining_s_).c_str(),
+                static_cast<unsigned long long>(mesh_revision_));
     std::fflush(stdout);
   }
 
@@ -344,8 +420,10 @@ class Watcher {
   int levels_done_ = 0;
   int levels_planned_ = 0;
   unsigned long long hits_ = 0;
+  double machine_time_s_ = 0;
+  std::optional<double> remaining_s_;
   std::uint64_t mesh_revision_ = 0;
-  json current_z_;
+  std::optional<double> current_z_;
   bool finished_ = false;
   int finish_code_ = k_ok;
 };
@@ -355,41 +433,27 @@ std::string env_or(const char* name, const std::string& fallback) {
   return value && *value ? std::string(value) : fallback;
 }
 
-/// Takes "--name VALUE" out of `words`; nullopt when absent.
-std::optional<std::string> take_option(std::vector<std::string>& words, const std::string& name) {
-  for (std::size_t i = 0; i < words.size(); ++i) {
-    if (words[i] == name) {
-      if (i + 1 >= words.size()) throw UsageError{name + " needs a value"};
-      std::string value = words[i + 1];
-      words.erase(words.begin() + static_cast<long>(i), words.begin() + static_cast<long>(i) + 2);
-      return value;
-    }
-    if (words[i].starts_with(name + "=")) {
-      std::string value = words[i].substr(name.size() + 1);
-      words.erase(words.begin() + static_cast<long>(i));
-      return value;
-    }
-  }
-  return std::nullopt;
+/// Takes the command's option `name` ("--format"); nullopt when not given.
+std::optional<std::string> take_option(Arguments& arguments, const std::string& name) {
+  const auto it = arguments.given.find(name);
+  if (it == arguments.given.end()) return std::nullopt;
+  std::string value = it->second;
+  arguments.given.erase(it);
+  return value;
 }
 
-bool take_flag(std::vector<std::string>& words, const std::string& name) {
-  for (std::size_t i = 0; i < words.size(); ++i)
-    if (words[i] == name) {
-      words.erase(words.begin() + static_cast<long>(i));
-      return true;
-    }
-  return false;
+bool take_flag(Arguments& arguments, const std::string& name) { return take_option(arguments, name).has_value(); }
+
+/// Every word and option was the command's own.
+void expect_no_more(const Arguments& arguments) {
+  if (!arguments.words.empty()) throw UsageError{"unexpected argument '" + arguments.words.front() + "'"};
+  if (!arguments.given.empty()) throw UsageError{arguments.given.begin()->first + " is no option of this command"};
 }
 
-void expect_no_more(const std::vector<std::string>& words) {
-  if (!words.empty()) throw UsageError{"unexpected argument '" + words.front() + "'"};
-}
-
-int token_add(std::vector<std::string>& words) {
-  const auto role_text = take_option(words, "--role");
-  const std::string file = take_option(words, "--tokens-file").value_or(env_or("LAMINA_TOKENS_FILE", "tokens"));
-  expect_no_more(words);
+int token_add(Arguments& arguments) {
+  const auto role_text = take_option(arguments, "--role");
+  const std::string file = take_option(arguments, "--tokens-file").value_or(env_or("LAMINA_TOKENS_FILE", "tokens"));
+  expect_no_more(arguments);
   if (!role_text) throw UsageError{"token add needs --role viewer|operator"};
   const auto role = lamina::protocol::parse_role(*role_text);
   if (!role) throw UsageError{"--role must be viewer or operator, not '" + *role_text + "'"};
@@ -414,7 +478,7 @@ int run(Arguments arguments) {
   if (command == "token") {
     if (words.empty() || words.front() != "add") throw UsageError{"token: the only subcommand is 'add'"};
     words.erase(words.begin());
-    return token_add(words);
+    return token_add(arguments);
   }
 
   ClientOptions options;
@@ -427,8 +491,8 @@ int run(Arguments arguments) {
   Client client(options);
 
   if (command == "status") {
-    const bool raw = take_flag(words, "--json");
-    expect_no_more(words);
+    const bool raw = take_flag(arguments, "--json");
+    expect_no_more(arguments);
     return print_status(client, raw);
   }
   if (command == "scan") {
@@ -436,8 +500,8 @@ int run(Arguments arguments) {
     const std::string action = words.front();
     words.erase(words.begin());
     if (action == "start") {
-      const auto config = take_option(words, "--config");
-      expect_no_more(words);
+      const auto config = take_option(arguments, "--config");
+      expect_no_more(arguments);
       std::string plan;
       if (config) {
         std::ifstream in(*config, std::ios::binary);
@@ -456,13 +520,13 @@ int run(Arguments arguments) {
       return post_control(client, "/api/v1/scan", "scan start", plan);
     }
     if (action == "pause" || action == "resume" || action == "abort") {
-      expect_no_more(words);
+      expect_no_more(arguments);
       return post_control(client, "/api/v1/scan/" + action, action);
     }
     throw UsageError{"unknown scan action '" + action + "'"};
   }
   if (command == "pause" || command == "resume" || command == "abort") {
-    expect_no_more(words);
+    expect_no_more(arguments);
     return post_control(client, "/api/v1/scan/" + command, command);
   }
   if (command == "machine") {
@@ -470,25 +534,25 @@ int run(Arguments arguments) {
       throw UsageError{"machine needs home or stop"};
     const std::string action = words.front();
     words.erase(words.begin());
-    expect_no_more(words);
+    expect_no_more(arguments);
     return post_control(client, "/api/v1/machine/" + action, "machine " + action);
   }
   if (command == "mesh") {
-    const std::string format = take_option(words, "--format").value_or("ply");
-    const auto output = take_option(words, "-o");
-    expect_no_more(words);
+    const std::string format = take_option(arguments, "--format").value_or("ply");
+    const auto output = take_option(arguments, "-o");
+    expect_no_more(arguments);
     if (format != "ply" && format != "stl" && format != "obj" && format != "off")
       throw UsageError{"--format must be ply, stl, obj or off"};
     if (!output) throw UsageError{"mesh needs -o FILE"};
     return fetch_mesh(client, format, *output);
   }
   if (command == "levels") {
-    const bool raw = take_flag(words, "--json");
-    expect_no_more(words);
+    const bool raw = take_flag(arguments, "--json");
+    expect_no_more(arguments);
     return print_levels(client, raw);
   }
   if (command == "report") {
-    expect_no_more(words);
+    expect_no_more(arguments);
     const HttpReply reply = client.call("GET", "/api/v1/report");
     if (reply.status != 200) return report_refusal(reply);
     const auto report = parse_json_reply(reply);
@@ -496,7 +560,7 @@ int run(Arguments arguments) {
     return k_ok;
   }
   if (command == "watch") {
-    expect_no_more(words);
+    expect_no_more(arguments);
     return Watcher(client).run();
   }
   throw UsageError{"unknown command '" + command + "'"};
@@ -505,35 +569,51 @@ int run(Arguments arguments) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  namespace po = boost::program_options;
   Arguments arguments;
   arguments.url = env_or("LAMINA_URL", "http://127.0.0.1:8470");
   arguments.token = env_or("LAMINA_TOKEN", "");
+  // One option table for laminactl and its commands; each command then
+  // takes the options that are its own and refuses the others.
+  po::options_description table;
+  table.add_options()                                          //
+      ("help,h", "")                                          //
+      ("version", "")                                         //
+      ("url", po::value<std::string>())                       //
+      ("token", po::value<std::string>())                     //
+      ("json", "")                                            //
+      ("config", po::value<std::string>())                    //
+      ("format", po::value<std::string>())                    //
+      ("output,o", po::value<std::string>())                  //
+      ("role", po::value<std::string>())                      //
+      ("tokens-file", po::value<std::string>())               //
+      ("words", po::value<std::vector<std::string>>());
+  po::positional_options_description words;
+  words.add("words", -1);
   try {
-    for (int i = 1; i < argc; ++i) {
-      const std::string arg = argv[i];
-      if (arg == "--help" || arg == "-h") {
-        std::fputs(k_usage, stdout);
-        return k_ok;
-      }
-      if (arg == "--version") {
-        std::printf("laminactl %s\n", lamina::k_version);
-        return k_ok;
-      }
-      if (arg == "--url" || arg == "--token") {
-        if (i + 1 >= argc) throw UsageError{arg + " needs a value"};
-        (arg == "--url" ? arguments.url : arguments.token) = argv[++i];
-        continue;
-      }
-      if (arg.starts_with("--url=")) {
-        arguments.url = arg.substr(6);
-        continue;
-      }
-      if (arg.starts_with("--token=")) {
-        arguments.token = arg.substr(8);
-        continue;
-      }
-      if (arguments.words.empty() && arg.starts_with("-")) throw UsageError{"unknown option '" + arg + "'"};
-      arguments.words.push_back(arg);
+    po::variables_map values;
+    try {
+      const int style = po::command_line_style::default_style & ~po::command_line_style::allow_guessing;
+      po::store(po::command_line_parser(argc, argv).options(table).positional(words).style(style).run(), values);
+      po::notify(values);
+    } catch (const po::error& error) {
+      throw UsageError{error.what()};
+    }
+    if (values.count("help")) {
+      std::fputs(k_usage, stdout);
+      return k_ok;
+    }
+    if (values.count("version")) {
+      std::printf("laminactl %s\n", lamina::k_version);
+      return k_ok;
+    }
+    if (values.count("url")) arguments.url = values["url"].as<std::string>();
+    if (values.count("token")) arguments.token = values["token"].as<std::string>();
+    if (values.count("words")) arguments.words = values["words"].as<std::vector<std::string>>();
+    for (const char* name : {"json", "config", "format", "output", "role", "tokens-file"}) {
+      if (!values.count(name)) continue;
+      const std::string option = std::string(name) == "output" ? "-o" : "--" + std::string(name);
+      arguments.given[option] = values[name].value().type() == typeid(std::string) ? values[name].as<std::string>() : "";
     }
     return run(std::move(arguments));
   } catch (const UsageError& error) {

@@ -1,8 +1,6 @@
 #include "protocol/plan_validation.hpp"
 
-#include <array>
-#include <cmath>
-#include <string_view>
+#include <string>
 
 namespace lamina::protocol {
 
@@ -10,80 +8,70 @@ namespace {
 
 using nlohmann::json;
 
-bool is_finite_number(const json& value) { return value.is_number() && std::isfinite(value.get<double>()); }
+struct Position {
+  std::size_t line = 1, column = 1;
+};
 
-std::optional<FieldError> number_field(const json& plan, const char* name, bool positive) {
-  if (!plan.contains(name)) return std::nullopt;
-  const json& value = plan.at(name);
-  if (!is_finite_number(value)) return FieldError{name, "must be a finite number (mm)"};
-  if (positive && !(value.get<double>() > 0)) return FieldError{name, "must be greater than 0"};
-  return std::nullopt;
+Position position_of(std::string_view text, std::size_t offset) {
+  Position p;
+  for (std::size_t i = 0; i < offset && i < text.size(); ++i) {
+    if (text[i] == '\n') ++p.line, p.column = 1;
+    else ++p.column;
+  }
+  return p;
 }
 
-std::optional<FieldError> vector_field(const json& plan, const char* name, std::size_t size) {
-  if (!plan.contains(name)) return std::nullopt;
-  const json& value = plan.at(name);
-  if (!value.is_array() || value.size() != size)
-    return FieldError{name, "must be an array of " + std::to_string(size) + " numbers"};
-  for (std::size_t i = 0; i < size; ++i)
-    if (!is_finite_number(value[i]))
-      return FieldError{std::string(name) + "[" + std::to_string(i) + "]", "must be a finite number"};
-  return std::nullopt;
+/// The line of each key of the top-level object. The text is valid JSON
+/// (nlohmann parsed it first), so a small scan suffices: strings are
+/// skipped whole, and a string at depth 1 followed by ':' is a key. A key
+/// given twice keeps its last line, as the parsed object keeps its last value.
+std::map<std::string, std::size_t> top_level_key_lines(std::string_view text) {
+  std::map<std::string, std::size_t> lines;
+  int depth = 0;
+  std::size_t line = 1;
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const char c = text[i];
+    if (c == '\n') {
+      ++line;
+    } else if (c == '{' || c == '[') {
+      ++depth;
+    } else if (c == '}' || c == ']') {
+      --depth;
+    } else if (c == '"') {
+      const std::size_t begin = i;
+      for (++i; i < text.size() && text[i] != '"'; ++i)
+        if (text[i] == '\\') ++i;
+      const std::size_t end = i + 1;  // one past the closing quote
+      std::size_t next = end;
+      while (next < text.size() && (text[next] == ' ' || text[next] == '\t' || text[next] == '\r' || text[next] == '\n'))
+        ++next;
+      if (depth == 1 && next < text.size() && text[next] == ':') {
+        const json key = json::parse(text.substr(begin, end - begin), nullptr, false);
+        if (key.is_string()) lines[key.get<std::string>()] = line;
+      }
+    }
+  }
+  return lines;
 }
-
-std::optional<FieldError> integer_field(const json& plan, const char* name, long long min, long long max) {
-  if (!plan.contains(name)) return std::nullopt;
-  const json& value = plan.at(name);
-  if (!value.is_number_integer() || value.get<long long>() < min || value.get<long long>() > max)
-    return FieldError{name, "must be an integer from " + std::to_string(min) + " to " + std::to_string(max)};
-  return std::nullopt;
-}
-
-constexpr std::array<std::string_view, 11> k_fields = {
-    "normal", "z_min", "z_max", "spacing", "levels", "strategy", "point_spacing",
-    "region_min", "region_max", "adaptive", "max_refine_depth"};
 
 }  // namespace
 
-std::optional<FieldError> validate_plan(const json& plan) {
-  if (!plan.is_object()) return FieldError{"body", "the plan must be a JSON object"};
-  for (const auto& item : plan.items()) {
-    bool known = false;
-    for (std::string_view field : k_fields) known = known || item.key() == field;
-    if (!known) return FieldError{item.key(), "unknown field"};
+std::variant<PlanRequest, FieldError> parse_plan_request(std::string_view body) {
+  PlanRequest request;
+  try {
+    request.fields = json::parse(body);
+  } catch (const json::parse_error& error) {
+    const Position at = position_of(body, error.byte > 0 ? error.byte - 1 : 0);
+    std::string what = error.what();
+    // "[json.exception.parse_error.101] parse error at line 1, column 9: syntax error ..." -> "syntax error ..."
+    if (const auto colon = what.find(": "); colon != std::string::npos) what = what.substr(colon + 2);
+    return FieldError{"body", "request body:" + std::to_string(at.line) + ":" + std::to_string(at.column) +
+                                  ": the body is not valid JSON: " + what};
   }
-  for (const char* name : {"z_min", "z_max"})
-    if (auto error = number_field(plan, name, false)) return error;
-  for (const char* name : {"spacing", "point_spacing"})
-    if (auto error = number_field(plan, name, true)) return error;
-  if (auto error = integer_field(plan, "levels", 1, 100000)) return error;
-  if (auto error = integer_field(plan, "max_refine_depth", 0, 16)) return error;
-  if (auto error = vector_field(plan, "normal", 3)) return error;
-  if (auto error = vector_field(plan, "region_min", 2)) return error;
-  if (auto error = vector_field(plan, "region_max", 2)) return error;
-
-  if (plan.contains("spacing") && plan.contains("levels"))
-    return FieldError{"levels", "give either spacing or levels, not both"};
-  if (plan.contains("z_min") && plan.contains("z_max") && !(plan["z_max"].get<double>() > plan["z_min"].get<double>()))
-    return FieldError{"z_max", "must be greater than z_min"};
-  if (plan.contains("normal")) {
-    const json& n = plan["normal"];
-    const double length = std::hypot(n[0].get<double>(), n[1].get<double>(), n[2].get<double>());
-    if (!(length > 1e-9)) return FieldError{"normal", "must not be the zero vector"};
-  }
-  if (plan.contains("region_min") && plan.contains("region_max"))
-    for (std::size_t i = 0; i < 2; ++i)
-      if (!(plan["region_max"][i].get<double>() > plan["region_min"][i].get<double>()))
-        return FieldError{"region_max[" + std::to_string(i) + "]", "must be greater than region_min[" +
-                                                                      std::to_string(i) + "]"};
-  if (plan.contains("strategy")) {
-    const json& strategy = plan["strategy"];
-    if (!strategy.is_string() || (strategy != "contour-follow" && strategy != "radial" && strategy != "trace"))
-      return FieldError{"strategy", "must be one of contour-follow, radial, trace"};
-  }
-  if (plan.contains("adaptive") && !plan["adaptive"].is_boolean())
-    return FieldError{"adaptive", "must be true or false"};
-  return std::nullopt;
+  if (!request.fields.is_object())
+    return FieldError{"body", "request body:1: the plan must be a JSON object of [scan] fields, e.g. {\"levels\": 20}"};
+  request.field_lines = top_level_key_lines(body);
+  return request;
 }
 
 }  // namespace lamina::protocol

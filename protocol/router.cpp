@@ -27,7 +27,7 @@ Response json_response(int status, const json& body) {
 }
 
 Response from_error(const ServiceError& error) {
-  return error_response(to_http_status(error.kind), to_string(error.kind), error.message);
+  return error_response(to_http_status(error.kind), to_string(error.kind), error.message, error.field);
 }
 
 template <class T>
@@ -122,12 +122,12 @@ Response serve_mesh(const Request& request, ScanService& service) {
 }
 
 Response start_scan(const Request& request, ScanService& service) {
-  std::optional<json> plan;
+  std::optional<PlanRequest> plan;
   if (!is_blank(request.body)) {
-    json parsed = json::parse(request.body, nullptr, false);
-    if (parsed.is_discarded()) return error_response(400, "bad_request", "the body is not valid JSON", "body");
-    if (auto error = validate_plan(parsed)) return error_response(400, "bad_request", error->message, error->field);
-    plan = std::move(parsed);
+    auto parsed = parse_plan_request(request.body);
+    if (const auto* error = std::get_if<FieldError>(&parsed))
+      return error_response(400, "bad_request", error->message, error->field);
+    plan = std::move(std::get<PlanRequest>(parsed));
   }
   auto scan_id = service.start_scan(plan);
   if (!scan_id) return from_error(scan_id.error());
@@ -147,7 +147,7 @@ Response dispatch(const Request& request, std::string_view path, ScanService& se
   const bool post = request.method == "POST";
   if (path == "/status") {
     if (!get) return method_not_allowed("GET");
-    return json_response(200, to_json(service.status()));
+    return json_response(200, json(service.status()));
   }
   if (path == "/mesh") {
     if (!get) return method_not_allowed("GET");

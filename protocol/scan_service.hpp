@@ -22,12 +22,10 @@
 
 #include <nlohmann/json.hpp>
 
-namespace lamina::protocol {
+#include "protocol/plan_validation.hpp"
+#include "protocol/status.hpp"
 
-/// Scan states, as DESIGN.md section 4.3 spells them.
-enum class ScanState { idle, homing, scanning, paused, refining, done, aborted, fault };
-const char* to_string(ScanState state) noexcept;
-std::optional<ScanState> parse_scan_state(std::string_view text) noexcept;
+namespace lamina::protocol {
 
 /// Mesh file formats the API serves.
 enum class MeshFormat { ply, stl, obj, off };
@@ -38,7 +36,7 @@ const char* content_type(MeshFormat format) noexcept;
 
 /// Why the service refused or failed a call. One row per HTTP status it maps to.
 enum class ServiceErrorKind {
-  invalid_argument,  ///< 400: the request is well-formed but its values are wrong
+  invalid_argument,  ///< 400 "bad_request": the request is well-formed but its values are wrong
   not_found,         ///< 404: no such level, no mesh yet, no report yet
   conflict,          ///< 409: not possible in the current state (a scan is already running)
   unprocessable,     ///< 422: the plan is refused (outside the envelope, ...)
@@ -51,6 +49,7 @@ int to_http_status(ServiceErrorKind kind) noexcept;
 struct ServiceError {
   ServiceErrorKind kind = ServiceErrorKind::internal;
   std::string message;  ///< what happened and what to do; shown to the client
+  std::string field;    ///< the request field at fault (a plan's "z_max"), "" when none
 };
 
 /// A value or a ServiceError. Result<void> carries only the error.
@@ -82,24 +81,6 @@ class Result<void> {
   std::optional<ServiceError> error_;
 };
 
-/// What GET /api/v1/status shows; a copy the daemon takes under its lock.
-struct StatusSnapshot {
-  ScanState state = ScanState::idle;
-  std::string scan_id;                       ///< empty before the first scan
-  int levels_done = 0;
-  int levels_planned = 0;
-  std::uint64_t hits = 0;                    ///< accepted probe hits of this scan
-  std::optional<double> current_level_z_mm;  ///< the level being probed, if any
-  std::string device_state;                  ///< e.g. "idle", "moving", "alarm: ..."
-  std::uint64_t mesh_revision = 0;           ///< 0: no mesh yet
-  std::vector<std::string> warnings;
-  std::string fault_reason;                  ///< set when state == fault
-  /// Further fields the daemon shows (machine time, stylus position...),
-  /// merged into the JSON as they are.
-  nlohmann::json extra = nlohmann::json::object();
-};
-nlohmann::json to_json(const StatusSnapshot& status);
-
 /// An encoded mesh. Shared and immutable, so the daemon can cache one
 /// encoding per (revision, format) and the server streams it without a copy.
 struct EncodedMesh {
@@ -123,9 +104,10 @@ class ScanService {
   /// The scan report: per-slab transitions, ambiguous slabs, refinements, topology.
   virtual Result<nlohmann::json> report() const = 0;
 
-  /// Starts a scan with `plan` (already validated by validate_plan()), or the
-  /// configured plan when empty. Returns the new scan id; conflict when a scan runs.
-  virtual Result<std::string> start_scan(const std::optional<nlohmann::json>& plan) = 0;
+  /// Starts a scan with the configured plan, its fields replaced by those
+  /// `plan` gives (for this scan only). A bad field is invalid_argument
+  /// naming it. Returns the new scan id; conflict when a scan runs.
+  virtual Result<std::string> start_scan(const std::optional<PlanRequest>& plan) = 0;
   virtual Result<void> pause() = 0;
   virtual Result<void> resume() = 0;
   virtual Result<void> abort() = 0;

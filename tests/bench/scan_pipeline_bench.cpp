@@ -129,7 +129,7 @@ struct Pipeline {
       return;
     }
     journal = std::move(*created);
-    record->begin_scan("bench", 0);
+    record->begin_scan("bench", 0, protocol::ScanPlan{});
   }
   ~Pipeline() {
     journal.reset();
@@ -163,7 +163,7 @@ struct Pipeline {
     auto& positions = done[z];
     positions.reserve(level.size());
     for (const auto& hit : level) positions.push_back(hit.position);
-    record->level_done(*raw, skin, false);
+    record->level_done(*raw, skin, false, level.size());
     publish_ms = ms_since(t);
     total_ms = ms_since(start);
     cpu_ms = (thread_cpu_s() - cpu_start) * 1e3;

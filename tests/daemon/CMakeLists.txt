@@ -2,7 +2,9 @@ lamina_add_test_binary(daemon
   SOURCES
     cli_test.cpp
     config_test.cpp
+    config_plan_test.cpp
     crc32_test.cpp
+    device_factory_test.cpp
     journal_test.cpp
     level_assembly_test.cpp
     logging_test.cpp

@@ -43,7 +43,7 @@ struct Published {
   void add(double z) {
     const auto level = tube_level(z);
     ASSERT_TRUE(skin.add_level(level).ok()) << "z=" << z;
-    record.level_done(level, skin, false);
+    record.level_done(level, skin, false, 100);
   }
 };
 
@@ -52,7 +52,7 @@ struct Published {
 // a level lands below the others or between two of them (refinement).
 TEST(ScanRecord, ReportFollowsTheSkinLevelByLevelIncludingInsertedLevels) {
   Published p;
-  p.record.begin_scan("scan", 4);
+  p.record.begin_scan("scan", 4, protocol::ScanPlan{});
   for (double z : {10.0, 14.0, 18.0, 6.0, 12.0, 22.0, 16.0}) {
     p.add(z);
     const json expected = reconstruct::skin_report_json(p.skin.report(), nullptr);
@@ -73,7 +73,7 @@ TEST(ScanRecord, ReportFollowsTheSkinLevelByLevelIncludingInsertedLevels) {
 // passes for a whole one; a new scan starts without it.
 TEST(ScanRecord, ARefusedLevelIsReportedAndWarnedAbout) {
   Published p;
-  p.record.begin_scan("scan", 3);
+  p.record.begin_scan("scan", 3, protocol::ScanPlan{});
   p.add(10.0);
   p.record.level_refused(12.5, "refused by the skin: contour 0: edges 4 and 28 cross");
   p.add(14.0);
@@ -85,7 +85,7 @@ TEST(ScanRecord, ARefusedLevelIsReportedAndWarnedAbout) {
   ASSERT_FALSE(warnings.empty());
   EXPECT_NE(warnings.back().find("level z=12.5000: refused by the skin"), std::string::npos) << warnings.back();
   EXPECT_EQ(p.record.report().at("levels").size(), 2u);
-  p.record.begin_scan("next", 3);
+  p.record.begin_scan("next", 3, protocol::ScanPlan{});
   EXPECT_TRUE(p.record.report().at("refused_levels").empty());
 }
 
@@ -93,7 +93,7 @@ TEST(ScanRecord, ARefusedLevelIsReportedAndWarnedAbout) {
 // a reader already has stay valid when the next revision lands.
 TEST(ScanRecord, EachRevisionServesTheSkinsMeshOfThatMoment) {
   Published p;
-  p.record.begin_scan("scan", 3);
+  p.record.begin_scan("scan", 3, protocol::ScanPlan{});
   EXPECT_EQ(p.record.mesh(), nullptr);
   EXPECT_FALSE(p.record.encoded_mesh(protocol::MeshFormat::ply));
   p.add(10);
@@ -123,7 +123,7 @@ TEST(ScanRecord, EachRevisionServesTheSkinsMeshOfThatMoment) {
 // GET /levels/{i}: the skin's cleaned, oriented contours with the forest.
 TEST(ScanRecord, LevelShowsTheCleanedContoursWithTheirForest) {
   Published p;
-  p.record.begin_scan("scan", 2);
+  p.record.begin_scan("scan", 2, protocol::ScanPlan{});
   p.add(10);
   p.add(14);
   const auto level = p.record.level(1);

@@ -23,6 +23,7 @@
 #include "daemon/journal.hpp"
 #include "daemon/scan_parts.hpp"
 #include "daemon/scan_record.hpp"
+#include "drivers/envelope_guard.hpp"
 #include "drivers/sync.hpp"
 #include "protocol/event_hub.hpp"
 #include "reconstruct/mesh_check.hpp"
@@ -35,6 +36,9 @@ namespace lamina::daemon {
 namespace {
 
 using protocol::ScanState;
+
+/// A plan as the API hands it over.
+protocol::PlanRequest plan(nlohmann::json fields) { return {std::move(fields), {}}; }
 
 constexpr double k_radius = 20;   // sphere:20 placed with its bottom at z = 0
 constexpr double k_spacing = 4;   // mm between levels
@@ -197,18 +201,20 @@ TEST_P(ScanSessionStrategyTest, ScansASphereIntoAClosedGenusZeroSkin) {
   EXPECT_GE(probing["probe_moves"].get<std::uint64_t>(), probing["touches"].get<std::uint64_t>());
   // The in-process machine's own clock (time_scale 0: it does not wait),
   // not the few seconds of wall time the scan took.
-  auto sim = std::dynamic_pointer_cast<sim::SimDevice>(device_);
+  auto guard = std::dynamic_pointer_cast<drivers::EnvelopeGuard>(device_);
+  ASSERT_TRUE(guard) << "make_device guards every driver";
+  auto sim = std::dynamic_pointer_cast<sim::SimDevice>(guard->inner());
   ASSERT_TRUE(sim);
   auto machine_s = drivers::wait<double>([&](auto h) { sim->machine_time(h); });
   ASSERT_TRUE(machine_s);
   EXPECT_GT(*machine_s, 60.0);
   EXPECT_NEAR(probing["elapsed_s"].get<double>(), *machine_s, 1e-6 * *machine_s);
-  EXPECT_NEAR(status.extra["machine_time_s"].get<double>(), *machine_s, 1e-6 * *machine_s);
+  EXPECT_NEAR(status.machine_time_s, *machine_s, 1e-6 * *machine_s);
   // The status shows the stylus where the machine has it.
   auto machine = drivers::wait<drivers::DeviceStatus>([&](auto h) { device_->query_status(h); });
   ASSERT_TRUE(machine);
-  ASSERT_TRUE(status.extra.contains("device_position")) << status.extra.dump();
-  const auto shown = status.extra["device_position"].get<std::array<double, 3>>();
+  ASSERT_TRUE(status.device_position);
+  const auto shown = *status.device_position;
   EXPECT_NEAR(shown[0], machine->position.x, 1e-9);
   EXPECT_NEAR(shown[1], machine->position.y, 1e-9);
   EXPECT_NEAR(shown[2], machine->position.z, 1e-9);
@@ -376,7 +382,7 @@ TEST_F(ScanSessionTest, AResumedScanKeepsThePlanItWasStartedWith) {
   build(2000);
   // Through the API: points every 1.5 mm where the config says 3. Radial
   // rays on this region: 83 a level at 1.5 mm, 41 at 3.
-  ASSERT_TRUE(session_->start(nlohmann::json{{"point_spacing", 1.5}}).ok());
+  ASSERT_TRUE(session_->start(plan({{"point_spacing", 1.5}})).ok());
   ASSERT_NO_FATAL_FAILURE(interrupt_after(3));
 
   restart(config_);  // a new daemon with the same config file, which still says 3 mm
@@ -564,8 +570,8 @@ TEST_F(ScanSessionTest, TracesASphereWithTheArmIntoAClosedSkin) {
   for (const auto& r : journal->records)
     if (const auto* hit = std::get_if<journal::Hit>(&r)) last = hit;
   ASSERT_TRUE(last);
-  ASSERT_TRUE(status.extra.contains("device_position")) << status.extra.dump();
-  const auto shown = status.extra["device_position"].get<std::array<double, 3>>();
+  ASSERT_TRUE(status.device_position);
+  const auto shown = *status.device_position;
   EXPECT_DOUBLE_EQ(shown[0], last->position.x);
   EXPECT_DOUBLE_EQ(shown[1], last->position.y);
   EXPECT_DOUBLE_EQ(shown[2], last->position.z);
@@ -665,9 +671,141 @@ TEST_F(ScanSessionTest, AMachineThatDidNotOpenIsAFaultThatSaysWhyAndResumeOpensI
 
 TEST_F(ScanSessionTest, RefusesAPlanOutsideTheEnvelope) {
   build();
-  auto refused = session_->start(nlohmann::json{{"z_min", 1.0}, {"z_max", 500.0}});
+  auto refused = session_->start(plan({{"z_min", 1.0}, {"z_max", 500.0}}));
   ASSERT_FALSE(refused.ok());
   EXPECT_EQ(refused.error().kind, protocol::ServiceErrorKind::unprocessable);
+}
+
+// ---- the plan posted to the API
+
+/// What a scan did: its hits (bit for bit), its levels and its mesh.
+struct Outcome {
+  std::vector<drivers::Vec3> hits;
+  std::vector<double> levels;
+  std::vector<reconstruct::Point3> vertices;
+  bool operator==(const Outcome&) const = default;
+};
+
+class ScanPlanTest : public ScanSessionTest {
+protected:
+  /// Runs one scan to its end on a fresh daemon made from `text`, with
+  /// `posted` as the API's plan, and says what it did.
+  Outcome run(const std::string& text, const std::optional<nlohmann::json>& posted) {
+    session_.reset();
+    if (device_) device_->close();
+    std::filesystem::remove_all(dir_ / "state");
+    build_from(text);
+    auto started = session_->start(posted ? std::optional(plan(*posted)) : std::nullopt);
+    EXPECT_TRUE(started.ok()) << (started.ok() ? "" : started.error().message);
+    if (!started.ok()) return {};
+    EXPECT_EQ(session_->wait(), ScanState::done) << record_->status().fault_reason;
+    Outcome out;
+    auto journal = read_journal(session_->scan_dir() / "journal.lj");
+    EXPECT_TRUE(journal.ok());
+    if (journal.ok())
+      for (const auto& r : journal->records)
+        if (const auto* hit = std::get_if<journal::Hit>(&r)) out.hits.push_back(hit->position);
+    for (const auto& level : record_->levels()) out.levels.push_back(level["z"].get<double>());
+    if (auto mesh = record_->mesh()) out.vertices = mesh->vertices;
+    return out;
+  }
+};
+
+/// One [scan] field: its value in a posted plan, and the [scan] lines that
+/// configure the same in the file (replacing the base's line of that key).
+struct PlanField {
+  const char* name;
+  nlohmann::json value;
+  std::string lines;
+  const char* strategy = "radial";  ///< the base config's
+};
+
+std::string with_scan_lines(std::string text, const std::string& key, const std::string& lines) {
+  const auto scan = text.find("[scan]\n") + 7;
+  // The base's own line of the key goes (and spacing, when levels replaces it).
+  for (const std::string& old : {key, key == "levels" ? std::string("spacing") : std::string()}) {
+    if (old.empty()) continue;
+    const auto at = text.find("\n" + old + " = ", scan);
+    if (at != std::string::npos) text.erase(at + 1, text.find('\n', at + 1) - at);
+  }
+  return text.insert(scan, lines);
+}
+
+class ScanPlanFieldTest : public ScanPlanTest, public ::testing::WithParamInterface<PlanField> {};
+
+// Every field the API accepts takes effect: a scan started with the field
+// posted does exactly what a scan configured with it in the file does (the
+// same hits, bit for bit, the same levels and mesh), and not what the
+// configured plan without it does.
+TEST_P(ScanPlanFieldTest, APostedFieldDoesWhatTheSameFieldInTheConfigDoes) {
+  const PlanField& field = GetParam();
+  const std::string base = config_text(dir_ / "state", 0, field.strategy);
+  const Outcome configured = run(base, std::nullopt);
+  const Outcome posted = run(base, nlohmann::json{{field.name, field.value}});
+  const auto status = record_->status();
+  ASSERT_TRUE(status.plan);
+  const nlohmann::json shown = *status.plan;
+  ASSERT_TRUE(shown.contains(field.name)) << shown.dump();
+  if (field.value.is_number()) EXPECT_NEAR(shown[field.name].get<double>(), field.value.get<double>(), 1e-12);
+  else if (std::string(field.name) != "normal") EXPECT_EQ(shown[field.name], field.value) << shown.dump();
+  const Outcome in_file = run(with_scan_lines(base, field.name, field.lines), std::nullopt);
+  ASSERT_FALSE(posted.hits.empty());
+  EXPECT_TRUE(posted == in_file) << field.name << ": the posted plan and the config differ (" << posted.hits.size()
+                                 << " vs " << in_file.hits.size() << " hits, " << posted.levels.size() << " vs "
+                                 << in_file.levels.size() << " levels)";
+  EXPECT_FALSE(posted == configured) << field.name << " = " << field.value.dump() << " changed nothing";
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    EveryScanField, ScanPlanFieldTest,
+    ::testing::Values(PlanField{"normal", {0, 0.05, 1}, "normal = [0, 0.05, 1]\n"},
+                      PlanField{"z_min", 10.0, "z_min = 10.0\n"}, PlanField{"z_max", 30.0, "z_max = 30.0\n"},
+                      PlanField{"spacing", 6.0, "spacing = 6.0\n"}, PlanField{"levels", 5, "levels = 5\n"},
+                      PlanField{"strategy", "contour-follow", "strategy = \"contour-follow\"\n"},
+                      PlanField{"point_spacing", 2.0, "point_spacing = 2.0\n"},
+                      PlanField{"region_min", {140, 110}, "region_min = [140, 110]\n"},
+                      PlanField{"region_max", {190, 160}, "region_max = [190, 160]\n"},
+                      PlanField{"adaptive", true, "adaptive = true\n", "contour-follow"},
+                      PlanField{"max_refine_depth", 0, "max_refine_depth = 0\nadaptive = true\n", "contour-follow"},
+                      PlanField{"gap_factor", 1.1, "gap_factor = 1.1\n"},
+                      PlanField{"outlier_distance", 0.05, "outlier_distance = 0.05\n"},
+                      PlanField{"curvature_spacing", true, "curvature_spacing = true\n", "contour-follow"}),
+    [](const auto& info) { return std::string(info.param.name); });
+
+TEST_F(ScanPlanTest, APostedPlanAppliesToItsOwnScanOnly) {
+  const std::string text = config_text(dir_ / "state", 0, "radial");
+  build_from(text);
+  ASSERT_TRUE(session_->start(plan({{"levels", 3}})).ok());
+  EXPECT_EQ(session_->wait(), ScanState::done);
+  auto status = record_->status();
+  ASSERT_TRUE(status.plan);
+  EXPECT_EQ(status.plan->levels, 3);
+  EXPECT_FALSE(status.plan->spacing);
+  EXPECT_EQ(status.levels_done, 3);
+  // The next scan with no body: the configured 10 levels, 4 mm apart.
+  ASSERT_TRUE(session_->start(std::nullopt).ok());
+  EXPECT_EQ(session_->wait(), ScanState::done);
+  status = record_->status();
+  EXPECT_EQ(status.levels_done, 10);
+  ASSERT_TRUE(status.plan);
+  EXPECT_FALSE(status.plan->levels);
+  EXPECT_EQ(status.plan->spacing, 4.0);
+  EXPECT_EQ(status.plan->strategy, "radial");
+  EXPECT_EQ(status.plan->region_min, (std::array<double, 2>{110, 110}));
+}
+
+TEST_F(ScanPlanTest, APlanTheConfigWouldRefuseIsRefusedWithItsLine) {
+  build();
+  auto refused = session_->start(protocol::PlanRequest{{{"levels", 1}}, {{"levels", 2}}});
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.error().kind, protocol::ServiceErrorKind::invalid_argument);
+  EXPECT_EQ(refused.error().field, "levels");
+  EXPECT_EQ(refused.error().message, "request body:2: scan.levels: must be in [2, 100000] (got 1)");
+  refused = session_->start(plan({{"z_max", 150.0}}));
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.error().kind, protocol::ServiceErrorKind::unprocessable) << refused.error().message;
+  EXPECT_EQ(refused.error().field, "z_max");
+  EXPECT_EQ(session_->state(), ScanState::idle) << "a refused plan starts nothing";
 }
 
 }  // namespace

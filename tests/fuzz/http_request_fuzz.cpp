@@ -1,7 +1,7 @@
 // Fuzzes request parsing, routing, authorization and body validation, no
 // sockets: the bytes go through Beast's request parser (with the server's
 // limits) and, when they form a request, through route(); they are also fed
-// as the JSON body of POST /api/v1/scan to reach validate_plan() directly.
+// as the JSON body of POST /api/v1/scan to reach parse_plan_request() directly.
 // Invariants: route() never throws, always answers a known status with a body,
 // and never lets a viewer or an unknown token reach a POST action.
 
@@ -35,7 +35,7 @@ class CountingService : public ScanService {
     return nlohmann::json{{"z", 1.0}};
   }
   Result<nlohmann::json> report() const override { return nlohmann::json::object(); }
-  Result<std::string> start_scan(const std::optional<nlohmann::json>&) override { return (++actions, std::string("s")); }
+  Result<std::string> start_scan(const std::optional<PlanRequest>&) override { return (++actions, std::string("s")); }
   Result<void> pause() override { return (++actions, Result<void>{}); }
   Result<void> resume() override { return (++actions, Result<void>{}); }
   Result<void> abort() override { return (++actions, Result<void>{}); }

@@ -6,7 +6,7 @@ target_include_directories(lamina_protocol_fake PUBLIC ${PROJECT_SOURCE_DIR})
 
 lamina_add_executable(protocol-fake-server
   SOURCES fake_server_main.cpp
-  DEPS lamina_protocol_fake
+  DEPS lamina_protocol_fake lamina_daemon Boost::program_options
 )
 
 lamina_add_test_binary(protocol

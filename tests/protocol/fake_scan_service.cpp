@@ -1,10 +1,13 @@
 #include "tests/protocol/fake_scan_service.hpp"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstring>
 #include <string>
 #include <vector>
+
+#include "protocol/level.hpp"
 
 namespace lamina::protocol::testing {
 
@@ -85,9 +88,34 @@ std::string make_grid_mesh(MeshFormat format, std::size_t triangles) {
   return out;
 }
 
+Result<ScanPlan> take_plan_fields(const ScanPlan& configured, const PlanRequest& plan) {
+  ScanPlan out = configured;
+  const auto& f = plan.fields;
+  if (f.contains("z_min") && f["z_min"].is_number()) out.z_min = f["z_min"].get<double>();
+  if (f.contains("z_max") && f["z_max"].is_number()) out.z_max = f["z_max"].get<double>();
+  if (f.contains("levels") && f["levels"].is_number_integer()) out.levels = f["levels"].get<int>(), out.spacing.reset();
+  if (f.contains("spacing") && f["spacing"].is_number()) out.spacing = f["spacing"].get<double>(), out.levels.reset();
+  return out;
+}
+
+namespace {
+
+ScanPlan configured_plan(const FakeScanOptions& options) {
+  if (options.plan) return *options.plan;
+  ScanPlan plan;
+  plan.levels = std::max(1, options.levels);
+  plan.z_min = 1;
+  plan.z_max = 1 + 2.0 * std::max(1, options.levels - 1);
+  return plan;
+}
+
+}  // namespace
+
 FakeScanService::FakeScanService(std::shared_ptr<EventHub> hub, FakeScanOptions options)
-    : hub_(std::move(hub)), options_(options) {
+    : hub_(std::move(hub)), options_(std::move(options)), configured_plan_(configured_plan(options_)) {
   status_.device_state = "idle";
+  status_.device = {"table", "fake", "in-memory", "protocol fake scan service"};
+  status_.device_position = std::array<double, 3>{0, 0, 150};
 }
 
 FakeScanService::~FakeScanService() {
@@ -112,7 +140,7 @@ void FakeScanService::set_mesh_triangles(std::size_t triangles) {
   mesh_triangles_ = triangles;
   ++status_.mesh_revision;
   mesh_cache_.clear();
-  if (hub_) hub_->publish(EventType::mesh, {{"revision", status_.mesh_revision}, {"triangles", triangles}});
+  if (hub_) hub_->publish(MeshEvent{status_.mesh_revision, triangles, std::nullopt});
 }
 
 void FakeScanService::set_levels(nlohmann::json levels) {
@@ -133,7 +161,7 @@ void FakeScanService::fail_next(ServiceErrorKind kind, std::string message) {
 void FakeScanService::add_warning(std::string warning) {
   std::lock_guard lock(mutex_);
   status_.warnings.push_back(warning);
-  if (hub_) hub_->publish(EventType::warning, {{"message", warning}});
+  if (hub_) hub_->publish(WarningEvent{warning});
 }
 
 void FakeScanService::wait_for_scan() {
@@ -164,11 +192,7 @@ std::optional<ServiceError> FakeScanService::take_failure_locked(const std::stri
 
 void FakeScanService::publish_state_locked() {
   if (!hub_) return;
-  nlohmann::json fields = {{"state", to_string(status_.state)},
-                           {"scan_id", status_.scan_id},
-                           {"levels_planned", status_.levels_planned}};
-  if (!status_.fault_reason.empty()) fields["reason"] = status_.fault_reason;
-  hub_->publish(EventType::state, std::move(fields));
+  hub_->publish(StateEvent{status_.state, status_.scan_id, status_.levels_planned, status_.fault_reason});
 }
 
 StatusSnapshot FakeScanService::status() const {
@@ -217,16 +241,28 @@ Result<nlohmann::json> FakeScanService::report() const {
   return *report_;
 }
 
-Result<std::string> FakeScanService::start_scan(const std::optional<nlohmann::json>& plan) {
+Result<std::string> FakeScanService::start_scan(const std::optional<PlanRequest>& plan) {
   std::unique_lock lock(mutex_);
   if (auto failure = take_failure_locked("start_scan")) return *failure;
   if (status_.state == ScanState::scanning || status_.state == ScanState::paused ||
       status_.state == ScanState::refining || status_.state == ScanState::homing)
     return ServiceError{ServiceErrorKind::conflict,
                         std::string("a scan is already ") + to_string(status_.state) + ": abort it first"};
-  last_plan_ = plan;
+  // As the daemon: each scan starts from the configured plan.
+  ScanPlan applied = configured_plan_;
+  if (plan) {
+    auto read = options_.plan_reader(configured_plan_, *plan);
+    if (!read) return read.error();
+    applied = std::move(read).value();
+  }
+  last_plan_ = plan ? std::optional<nlohmann::json>(plan->fields) : std::nullopt;
+  status_.plan = applied;
   status_.scan_id = "scan-" + std::to_string(++scans_started_);
-  status_.levels_planned = plan && plan->contains("levels") ? plan->at("levels").get<int>() : options_.levels;
+  status_.levels_planned =
+      applied.levels ? *applied.levels
+                     : 1 + static_cast<int>((applied.z_max - applied.z_min) / applied.spacing.value_or(1.0) + 1e-9);
+  status_.machine_time_s = 0;
+  status_.remaining_machine_time_s.reset();
   status_.levels_done = 0;
   status_.hits = 0;
   status_.state = ScanState::scanning;
@@ -249,10 +285,17 @@ Result<std::string> FakeScanService::start_scan(const std::optional<nlohmann::js
 void FakeScanService::run_scan(std::uint64_t generation) {
   std::unique_lock lock(mutex_);
   const auto is_current = [&] { return static_cast<std::uint64_t>(scans_started_) == generation; };
-  for (int level = 0; level < status_.levels_planned; ++level) {
-    const double z = 1.0 + 2.0 * level;
+  const ScanPlan plan = *status_.plan;
+  const int planned = status_.levels_planned;
+  const double step = planned > 1 ? (plan.z_max - plan.z_min) / (planned - 1) : 0;
+  // A machine second per hit, so watch has machine time to show.
+  constexpr double k_seconds_per_hit = 1.0;
+  for (int level = 0; level < planned; ++level) {
+    const double z = plan.z_min + step * level;
     status_.current_level_z_mm = z;
-    hub_->publish(EventType::level_started, {{"level", level}, {"z", z}, {"levels_planned", status_.levels_planned}});
+    status_.device_position = std::array<double, 3>{100, 100, z};
+    const auto index = static_cast<std::size_t>(level);
+    hub_->publish(LevelStartedEvent{index, z, planned});
     // Probing: wait the level time, longer while paused; abort ends it.
     const auto deadline = std::chrono::steady_clock::now() + options_.level_time;
     for (;;) {
@@ -266,20 +309,31 @@ void FakeScanService::run_scan(std::uint64_t generation) {
     const int hits = 40 + level;
     status_.hits += static_cast<std::uint64_t>(hits);
     status_.levels_done = level + 1;
-    levels_.push_back({{"index", level}, {"z", z}, {"contours", nlohmann::json::array({{{"points", hits}}})},
-                       {"forest", {{"roots", 1}}}, {"transition", level + 1 < status_.levels_planned ? "tube" : "cap"}});
-    hub_->publish(EventType::level_done, {{"level", level}, {"z", z}, {"contours", 1}, {"hits", hits}});
-    if (level > 0)
-      hub_->publish(EventType::slab, {{"lower", level - 1}, {"upper", level}, {"transition", "tube"}, {"ambiguous", false}});
+    status_.machine_time_s += k_seconds_per_hit * hits;
+    status_.remaining_machine_time_s = status_.machine_time_s / (level + 1) * (planned - level - 1);
+    LevelPayload payload;
+    payload.index = index;
+    payload.z = z;
+    payload.hits = static_cast<std::uint64_t>(hits);
+    ContourPayload square;
+    square.points = {{90, 90}, {110, 90}, {110, 110}, {90, 110}};
+    square.area_mm2 = 400;
+    payload.contours = {square};
+    if (level + 1 < planned) payload.transition_above = TransitionAbove{{"tube"}, false, z + step};
+    levels_.push_back(payload);
+    hub_->publish(LevelDoneEvent{index, z, 1, static_cast<std::uint64_t>(hits), status_.hits, false,
+                                 status_.machine_time_s, status_.remaining_machine_time_s});
+    if (level > 0) hub_->publish(SlabEvent{index - 1, index, z - step, z, {"tube"}, false});
     mesh_triangles_ += options_.triangles_per_level;
     ++status_.mesh_revision;
     mesh_cache_.clear();
-    hub_->publish(EventType::mesh, {{"revision", status_.mesh_revision}, {"triangles", mesh_triangles_}});
+    hub_->publish(MeshEvent{status_.mesh_revision, mesh_triangles_, std::nullopt});
   }
   status_.current_level_z_mm.reset();
+  status_.remaining_machine_time_s = 0.0;
   status_.state = ScanState::done;
   report_ = nlohmann::json{{"scan_id", status_.scan_id},
-                           {"slabs", status_.levels_planned > 0 ? status_.levels_planned - 1 : 0},
+                           {"slabs", planned > 0 ? planned - 1 : 0},
                            {"ambiguous_slabs", nlohmann::json::array()},
                            {"refinements", 0},
                            {"topology", {{"components", 1}, {"genus", 0}, {"closed", true}}}};

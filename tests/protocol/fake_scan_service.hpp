@@ -7,6 +7,7 @@
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -14,6 +15,8 @@
 #include <thread>
 
 #include "protocol/event_hub.hpp"
+#include "protocol/events.hpp"
+#include "protocol/plan.hpp"
 #include "protocol/scan_service.hpp"
 
 namespace lamina::protocol::testing {
@@ -22,11 +25,23 @@ namespace lamina::protocol::testing {
 /// even count), encoded in `format` (binary little-endian PLY and STL).
 std::string make_grid_mesh(MeshFormat format, std::size_t triangles);
 
+/// Reads a posted plan into the plan a scan runs with, from the configured
+/// one; an error names the field. protocol-fake-server reads it with the
+/// daemon's own [scan] reader (daemon::apply_plan).
+using PlanReader = std::function<Result<ScanPlan>(const ScanPlan& configured, const PlanRequest& plan)>;
+
+/// The default reader: takes z_min, z_max, spacing and levels as they are,
+/// checks nothing.
+Result<ScanPlan> take_plan_fields(const ScanPlan& configured, const PlanRequest& plan);
+
 struct FakeScanOptions {
-  int levels = 5;                                ///< levels of a simulated scan
+  int levels = 5;                                ///< levels of the configured plan
   std::chrono::milliseconds level_time{20};      ///< time to "probe" one level
   std::size_t triangles_per_level = 200;         ///< the skin grows by this much per level
   bool run_scans = true;                         ///< false: start_scan only changes state
+  /// The configured plan; default: `levels` levels 2 mm apart from z = 1.
+  std::optional<ScanPlan> plan;
+  PlanReader plan_reader = take_plan_fields;
 };
 
 class FakeScanService : public ScanService {
@@ -46,6 +61,7 @@ class FakeScanService : public ScanService {
   /// Blocks until the simulated scan thread has finished.
   void wait_for_scan();
 
+  /// The fields of the last plan posted (nullopt: the last start had none).
   std::optional<nlohmann::json> last_plan() const;
   int calls(const std::string& method) const;
   std::size_t mesh_encodings() const { return mesh_encodings_.load(); }
@@ -57,7 +73,7 @@ class FakeScanService : public ScanService {
   Result<nlohmann::json> levels() const override;
   Result<nlohmann::json> level(std::size_t index) const override;
   Result<nlohmann::json> report() const override;
-  Result<std::string> start_scan(const std::optional<nlohmann::json>& plan) override;
+  Result<std::string> start_scan(const std::optional<PlanRequest>& plan) override;
   Result<void> pause() override;
   Result<void> resume() override;
   Result<void> abort() override;
@@ -71,6 +87,7 @@ class FakeScanService : public ScanService {
 
   const std::shared_ptr<EventHub> hub_;
   const FakeScanOptions options_;
+  const ScanPlan configured_plan_;
   mutable std::mutex mutex_;
   std::condition_variable changed_;
   StatusSnapshot status_;

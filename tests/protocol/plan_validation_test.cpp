@@ -5,40 +5,42 @@
 namespace lamina::protocol {
 namespace {
 
-using nlohmann::json;
-
-std::string failing_field(const json& plan) {
-  const auto error = validate_plan(plan);
-  return error ? error->field : std::string("(accepted)");
+FieldError error_of(std::string_view body) {
+  auto parsed = parse_plan_request(body);
+  EXPECT_TRUE(std::holds_alternative<FieldError>(parsed)) << body;
+  return std::holds_alternative<FieldError>(parsed) ? std::get<FieldError>(parsed) : FieldError{};
 }
 
-TEST(PlanValidation, AcceptsAFullPlanAndAnEmptyOne) {
-  EXPECT_EQ(failing_field(json::object()), "(accepted)");
-  EXPECT_EQ(failing_field(json{{"normal", {0, 0, 1}}, {"z_min", 1.0}, {"z_max", 80}, {"spacing", 2.0},
-                               {"strategy", "contour-follow"}, {"point_spacing", 2.0}, {"region_min", {0, 0}},
-                               {"region_max", {300, 300}}, {"adaptive", true}, {"max_refine_depth", 3}}),
-            "(accepted)");
-  EXPECT_EQ(failing_field(json{{"levels", 40}}), "(accepted)");
+TEST(PlanRequest, ABadBodyNamesTheLineAndColumn) {
+  const FieldError error = error_of("{\n  \"levels\": 20,\n  \"z_min\": \n}");
+  EXPECT_EQ(error.field, "body");
+  EXPECT_NE(error.message.find("request body:4:1:"), std::string::npos) << error.message;
+  EXPECT_NE(error.message.find("not valid JSON"), std::string::npos) << error.message;
+  EXPECT_EQ(error_of("[1, 2]").field, "body");
+  EXPECT_EQ(error_of("\"levels\"").field, "body");
+  EXPECT_NE(error_of("[1, 2]").message.find("JSON object"), std::string::npos);
 }
 
-TEST(PlanValidation, NamesTheBadField) {
-  EXPECT_EQ(failing_field(json::array()), "body");
-  EXPECT_EQ(failing_field(json{{"z_mni", 1}}), "z_mni");
-  EXPECT_EQ(failing_field(json{{"z_min", "low"}}), "z_min");
-  EXPECT_EQ(failing_field(json{{"z_min", 10}, {"z_max", 10}}), "z_max");
-  EXPECT_EQ(failing_field(json{{"spacing", 0}}), "spacing");
-  EXPECT_EQ(failing_field(json{{"spacing", -1}}), "spacing");
-  EXPECT_EQ(failing_field(json{{"point_spacing", nullptr}}), "point_spacing");
-  EXPECT_EQ(failing_field(json{{"levels", 2.5}}), "levels");
-  EXPECT_EQ(failing_field(json{{"levels", 0}}), "levels");
-  EXPECT_EQ(failing_field(json{{"levels", 10}, {"spacing", 1}}), "levels");
-  EXPECT_EQ(failing_field(json{{"normal", {0, 0}}}), "normal");
-  EXPECT_EQ(failing_field(json{{"normal", {0, 0, 0}}}), "normal");
-  EXPECT_EQ(failing_field(json{{"normal", {0, "z", 1}}}), "normal[1]");
-  EXPECT_EQ(failing_field(json{{"region_min", {0, 0}}, {"region_max", {10, 0}}}), "region_max[1]");
-  EXPECT_EQ(failing_field(json{{"strategy", "spiral"}}), "strategy");
-  EXPECT_EQ(failing_field(json{{"adaptive", 1}}), "adaptive");
-  EXPECT_EQ(failing_field(json{{"max_refine_depth", 99}}), "max_refine_depth");
+TEST(PlanRequest, KnowsTheLineOfEachTopLevelField) {
+  const auto parsed = parse_plan_request(
+      "{\n  \"levels\": 20,\n  \"region_min\": [0,\n    0],\n  \"note\": {\"levels\": \"x\", \"z\": 1},"
+      "\n  \"str\\\"ange\": \"a:b\"\n}");
+  ASSERT_TRUE(std::holds_alternative<PlanRequest>(parsed));
+  const auto& request = std::get<PlanRequest>(parsed);
+  EXPECT_EQ(request.fields["levels"], 20);
+  EXPECT_EQ(request.line_of("levels"), 2u) << "a nested key of the same name must not move it";
+  EXPECT_EQ(request.line_of("region_min"), 3u);
+  EXPECT_EQ(request.line_of("note"), 5u);
+  EXPECT_EQ(request.line_of("str\"ange"), 6u);
+  EXPECT_EQ(request.field_lines.count("z"), 0u);
+  EXPECT_EQ(request.line_of("absent"), 1u);
+}
+
+TEST(PlanRequest, ADuplicateFieldKeepsItsLastLine) {
+  const auto parsed = parse_plan_request("{\"levels\": 3,\n\"levels\": 4}");
+  ASSERT_TRUE(std::holds_alternative<PlanRequest>(parsed));
+  EXPECT_EQ(std::get<PlanRequest>(parsed).fields["levels"], 4);
+  EXPECT_EQ(std::get<PlanRequest>(parsed).line_of("levels"), 2u);
 }
 
 }  // namespace

@@ -168,7 +168,7 @@ done
 [ "$($PY "$work/events.py" "$ws?since=99999" "$viewer" resync 2>&1)" = resync ] || fail "since beyond the history: no resync"
 wait $watch_pid; rc=$?
 [ $rc -eq 0 ] || fail "laminactl watch exited $rc: $(cat "$work/watch.out")"
-grep -q "level   7/8" "$work/watch.out" || fail "watch did not show every level: $(cat "$work/watch.out")"
+grep -q "level   8/8" "$work/watch.out" || fail "watch did not show every level: $(cat "$work/watch.out")"
 grep -q "slab 6-7: tube" "$work/watch.out" || fail "watch did not show transitions"
 grep -q "scan done" "$work/watch.out" || fail "watch did not report the end"
 expect 200 GET /report "${V[@]}"
