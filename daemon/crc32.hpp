@@ -1,7 +1,9 @@
 #pragma once
-// CRC-32 (IEEE 802.3, as zlib and PNG use: reflected polynomial 0xEDB88320,
-// initial value and final xor 0xFFFFFFFF). Check value: crc32("123456789") =
-// 0xCBF43926. Table-driven, eight bytes at a time (slicing by 8).
+// CRC-32 of the journal's records (IEEE 802.3, as zlib and PNG use:
+// reflected polynomial 0xEDB88320, initial value and final xor 0xFFFFFFFF;
+// check value crc32("123456789") = 0xCBF43926), computed by zlib (Debian's
+// zlib1g-dev). It is the CRC journals have always carried, so every
+// existing journal still reads.
 
 #include <cstddef>
 #include <cstdint>

@@ -1,6 +1,6 @@
 #pragma once
-// SHA-256 (FIPS 180-4), for the hashed tokens file. No OpenSSL in the
-// dependency set; this is small and tested against the FIPS 180-2 vectors.
+// SHA-256 for the hashed tokens file, from OpenSSL's libcrypto (Debian's
+// libssl-dev): the vetted implementation, not one of our own.
 
 #include <array>
 #include <cstdint>
@@ -9,20 +9,8 @@
 
 namespace lamina::protocol {
 
-class Sha256 {
- public:
-  Sha256();
-  void update(const void* data, std::size_t size);
-  void update(std::string_view text) { update(text.data(), text.size()); }
-  std::array<std::uint8_t, 32> finish();
-
- private:
-  void compress(const std::uint8_t* block);
-  std::array<std::uint32_t, 8> state_;
-  std::array<std::uint8_t, 64> buffer_{};
-  std::size_t buffered_ = 0;
-  std::uint64_t total_bytes_ = 0;
-};
+/// The SHA-256 digest of `text`. Throws std::runtime_error if libcrypto fails.
+std::array<std::uint8_t, 32> sha256(std::string_view text);
 
 /// Lowercase hex SHA-256 of `text`.
 std::string sha256_hex(std::string_view text);

@@ -10,6 +10,10 @@
 #include <fstream>
 #include <sstream>
 
+#include <openssl/crypto.h>
+#include <openssl/err.h>
+#include <openssl/rand.h>
+
 #include "protocol/sha256.hpp"
 
 namespace lamina::protocol {
@@ -28,12 +32,10 @@ std::string_view trim(std::string_view text) {
   return text;
 }
 
-/// Equal-length strings compared without data-dependent branches.
-unsigned char differs(std::string_view a, std::string_view b) {
-  unsigned char diff = a.size() == b.size() ? 0 : 1;
-  const std::size_t n = std::min(a.size(), b.size());
-  for (std::size_t i = 0; i < n; ++i) diff |= static_cast<unsigned char>(a[i] ^ b[i]);
-  return diff;
+/// Two hashes (64 hex digits each) compared in constant time (libcrypto's
+/// CRYPTO_memcmp: no early exit on the first differing byte).
+bool same_hash(std::string_view a, std::string_view b) {
+  return a.size() == b.size() && CRYPTO_memcmp(a.data(), b.data(), a.size()) == 0;
 }
 
 }  // namespace
@@ -78,7 +80,7 @@ std::optional<Role> TokenStore::role_of(std::string_view token) const {
   int operator_match = 0;
   int viewer_match = 0;
   for (const Entry& entry : entries_) {
-    const int match = differs(hash, entry.sha256_hex) == 0 ? 1 : 0;
+    const int match = same_hash(hash, entry.sha256_hex) ? 1 : 0;
     operator_match |= match & (entry.role == Role::operator_ ? 1 : 0);
     viewer_match |= match & (entry.role == Role::viewer ? 1 : 0);
   }
@@ -89,25 +91,18 @@ std::optional<Role> TokenStore::role_of(std::string_view token) const {
 
 std::string generate_token() {
   std::array<unsigned char, 32> bytes{};
-  const int fd = ::open("/dev/urandom", O_RDONLY | O_CLOEXEC);
-  if (fd < 0) throw std::runtime_error(std::string("cannot open /dev/urandom: ") + std::strerror(errno));
-  std::size_t got = 0;
-  while (got < bytes.size()) {
-    const ssize_t n = ::read(fd, bytes.data() + got, bytes.size() - got);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) {
-      ::close(fd);
-      throw std::runtime_error("cannot read /dev/urandom");
-    }
-    got += static_cast<std::size_t>(n);
+  if (RAND_bytes(bytes.data(), static_cast<int>(bytes.size())) != 1) {
+    char why[256];
+    ERR_error_string_n(ERR_get_error(), why, sizeof why);
+    throw std::runtime_error(std::string("cannot generate a token: libcrypto's RAND_bytes failed: ") + why);
   }
-  ::close(fd);
   static constexpr char k_hex[] = "0123456789abcdef";
   std::string token;
   for (unsigned char byte : bytes) {
     token.push_back(k_hex[byte >> 4]);
     token.push_back(k_hex[byte & 0xf]);
   }
+  OPENSSL_cleanse(bytes.data(), bytes.size());
   return token;
 }
 

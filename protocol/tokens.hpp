@@ -35,9 +35,9 @@ class TokenStore {
   /// Reads and parses a tokens file; throws TokensFileError.
   static TokenStore load(const std::filesystem::path& file);
 
-  /// The role of `token`, or nullopt. Hashes the token and compares against
-  /// every entry in constant time (no early exit on the first differing byte
-  /// nor on the first match).
+  /// The role of `token`, or nullopt. Hashes the token (OpenSSL's SHA-256)
+  /// and compares against every entry in constant time (CRYPTO_memcmp; no
+  /// early exit on the first match either).
   std::optional<Role> role_of(std::string_view token) const;
 
   std::size_t size() const noexcept { return entries_.size(); }
@@ -46,8 +46,8 @@ class TokenStore {
   std::vector<Entry> entries_;
 };
 
-/// A new random token (32 bytes from /dev/urandom, as 64 hex digits).
-/// Throws std::runtime_error when /dev/urandom cannot be read.
+/// A new random token: 32 bytes from OpenSSL's CSPRNG (RAND_bytes), as 64
+/// hex digits. Throws std::runtime_error when libcrypto cannot give them.
 std::string generate_token();
 
 /// Appends "<role> <sha256(token)>" to `file` (created with mode 0600 if

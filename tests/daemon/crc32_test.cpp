@@ -37,8 +37,9 @@ TEST(Crc32, DetectsEverySingleBitFlip) {
   }
 }
 
-// The eight-bytes-at-a-time path against the definition (bit by bit), at
-// every length and start offset around the 8-byte steps.
+// zlib's CRC against the definition the journal format fixes (bit by bit),
+// at every length and start offset around its word steps: the journals
+// written before zlib computed it still read.
 TEST(Crc32, MatchesBitwiseDefinitionAtAnyLengthAndAlignment) {
   auto bitwise = [](const unsigned char* p, std::size_t n) {
     std::uint32_t c = 0xFFFFFFFFu;

@@ -15,17 +15,14 @@ TEST(Sha256, MatchesTheFipsVectors) {
   EXPECT_EQ(sha256_hex(""), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
 }
 
-TEST(Sha256, FeedingInPiecesGivesTheSameDigest) {
-  const std::string text(1000, 'x');
-  for (std::size_t split : {0u, 1u, 55u, 56u, 63u, 64u, 65u, 999u}) {
-    Sha256 hash;
-    hash.update(std::string_view(text).substr(0, split));
-    hash.update(std::string_view(text).substr(split));
-    const auto digest = hash.finish();
-    Sha256 whole;
-    whole.update(text);
-    EXPECT_EQ(digest, whole.finish()) << "split at " << split;
-  }
+TEST(Sha256, TheHexIsTheDigestsBytes) {
+  const auto digest = sha256("abc");
+  EXPECT_EQ(digest[0], 0xba);
+  EXPECT_EQ(digest[31], 0xad);
+  // Token hashes in the tokens file are the digest of the token's text,
+  // bytes of any value included.
+  EXPECT_EQ(sha256_hex(std::string("\0\xff", 2)).size(), 64u);
+  EXPECT_NE(sha256_hex(std::string("\0", 1)), sha256_hex(""));
 }
 
 }  // namespace
