@@ -1,5 +1,7 @@
 #include "daemon/cli.hpp"
 
+#include <boost/program_options.hpp>
+
 namespace lamina::daemon {
 
 const char* const k_laminad_usage =
@@ -19,29 +21,28 @@ const char* const k_laminad_usage =
     "  --version          show the version\n";
 
 CommandLine parse_command_line(const std::vector<std::string>& args) {
+  namespace po = boost::program_options;
   CommandLine line;
-  auto value_of = [&](std::size_t& i) -> const std::string& {
-    if (i + 1 >= args.size()) throw CommandLineError(args[i] + " needs a value");
-    return args[++i];
-  };
-  for (std::size_t i = 0; i < args.size(); ++i) {
-    const std::string& arg = args[i];
-    if (arg == "--help" || arg == "-h") {
-      line.help = true;
-    } else if (arg == "--version") {
-      line.version = true;
-    } else if (arg == "--config") {
-      line.config_path = value_of(i);
-    } else if (arg == "--once") {
-      line.once = true;
-    } else if (arg == "--out") {
-      line.out_dir = value_of(i);
-    } else if (arg == "--log-level") {
-      line.log_level = value_of(i);
-    } else {
-      throw CommandLineError("unknown argument '" + arg + "'");
-    }
+  std::string out_dir, log_level;
+  po::options_description options;
+  options.add_options()                                          //
+      ("help,h", po::bool_switch(&line.help))                   //
+      ("version", po::bool_switch(&line.version))               //
+      ("config", po::value(&line.config_path))                  //
+      ("once", po::bool_switch(&line.once))                     //
+      ("out", po::value(&out_dir))                              //
+      ("log-level", po::value(&log_level));
+  po::variables_map values;
+  try {
+    // Whole option names only: --conf is no --config.
+    const int style = po::command_line_style::default_style & ~po::command_line_style::allow_guessing;
+    po::store(po::command_line_parser(args).options(options).style(style).run(), values);
+    po::notify(values);
+  } catch (const po::error& e) {
+    throw CommandLineError(e.what());
   }
+  if (values.count("out")) line.out_dir = out_dir;
+  if (values.count("log-level")) line.log_level = log_level;
   if (!line.help && !line.version && line.config_path.empty()) throw CommandLineError("--config FILE is required");
   return line;
 }

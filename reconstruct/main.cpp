@@ -14,6 +14,7 @@
 #include <string_view>
 #include <vector>
 
+#include <boost/program_options.hpp>
 #include <nlohmann/json.hpp>
 
 #include "lamina/version.hpp"
@@ -131,26 +132,33 @@ int run(const Options& options) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  namespace po = boost::program_options;
   Options options;
   std::vector<std::string> positional;
-  for (int i = 1; i < argc; ++i) {
-    const std::string_view arg = argv[i];
-    if (arg == "--help" || arg == "-h") {
-      std::fputs(k_usage, stdout);
-      return 0;
-    }
-    if (arg == "--version") {
-      std::printf("lamina-reconstruct %s\n", lamina::k_version);
-      return 0;
-    }
-    if (arg == "--report") {
-      if (i + 1 >= argc) return fail(k_exit_usage, "--report needs a file name");
-      options.report = argv[++i];
-    } else if (arg.starts_with("--")) {
-      return fail(k_exit_usage, "unknown option '" + std::string(arg) + "' (try --help)");
-    } else {
-      positional.emplace_back(arg);
-    }
+  bool help = false, version = false;
+  po::options_description named;
+  named.add_options()                                  //
+      ("help,h", po::bool_switch(&help))              //
+      ("version", po::bool_switch(&version))          //
+      ("report", po::value(&options.report))          //
+      ("files", po::value(&positional)->composing());
+  po::positional_options_description files;
+  files.add("files", -1);
+  try {
+    const int style = po::command_line_style::default_style & ~po::command_line_style::allow_guessing;
+    po::variables_map values;
+    po::store(po::command_line_parser(argc, argv).options(named).positional(files).style(style).run(), values);
+    po::notify(values);
+  } catch (const po::error& e) {
+    return fail(k_exit_usage, std::string(e.what()) + " (try --help)");
+  }
+  if (help) {
+    std::fputs(k_usage, stdout);
+    return 0;
+  }
+  if (version) {
+    std::printf("lamina-reconstruct %s\n", lamina::k_version);
+    return 0;
   }
   if (positional.size() != 2)
     return fail(k_exit_usage, "expected IN.contours and OUT.(ply|off|obj|stl) (try --help)");

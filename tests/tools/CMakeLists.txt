@@ -27,7 +27,7 @@ target_compile_options(lamina_meshcheck_geometry PRIVATE ${lamina_uninstrumented
 
 lamina_add_executable(lamina-meshcheck
   SOURCES meshcheck_main.cpp
-  DEPS lamina_meshcheck_geometry nlohmann_json::nlohmann_json
+  DEPS lamina_meshcheck_geometry nlohmann_json::nlohmann_json Boost::program_options
 )
 target_compile_options(lamina-meshcheck PRIVATE ${lamina_uninstrumented})
 target_link_options(lamina-meshcheck PRIVATE -fno-sanitize=all)

@@ -27,6 +27,7 @@
 #include <utility>
 #include <vector>
 
+#include <boost/program_options.hpp>
 #include <nlohmann/json.hpp>
 
 #include "reconstruct/mesh_check.hpp"
@@ -70,34 +71,42 @@ struct Options {
 };
 
 Options parse(int argc, char** argv) {
+  namespace po = boost::program_options;
   Options o;
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) throw UsageError(arg + " needs a value");
-      return argv[++i];
-    };
-    if (arg == "--object") {
-      o.object = value();
-    } else if (arg == "--scale") {
-      o.scale = lamina::sim::option_number(arg, value());
-      if (!(o.scale > 0)) throw UsageError("--scale must be positive");
-    } else if (arg == "--place") {
-      const auto v = lamina::sim::option_numbers(arg, value(), ',', 3);
-      o.place = {v[0], v[1], v[2]};
-    } else if (arg == "--precision") {
-      o.precision_mm = lamina::sim::option_number(arg, value());
-      if (!(o.precision_mm > 0)) throw UsageError("--precision must be positive");
-    } else if (arg == "--describe") {
-      o.describe = true;
-    } else if (!arg.empty() && arg[0] == '-') {
-      throw UsageError("unknown option '" + arg + "' (try --help)");
-    } else if (o.mesh.empty()) {
-      o.mesh = arg;
-    } else {
-      throw UsageError("one MESH only (got '" + o.mesh + "' and '" + arg + "')");
-    }
+  std::string scale, place, precision;
+  std::vector<std::string> meshes;
+  po::options_description named;
+  named.add_options()                                  //
+      ("object", po::value(&o.object))                //
+      ("scale", po::value(&scale))                    //
+      ("place", po::value(&place))                    //
+      ("precision", po::value(&precision))            //
+      ("describe", po::bool_switch(&o.describe))      //
+      ("mesh", po::value(&meshes)->composing());
+  po::positional_options_description positional;
+  positional.add("mesh", -1);
+  try {
+    const int style = po::command_line_style::default_style & ~po::command_line_style::allow_guessing;
+    po::variables_map values;
+    po::store(po::command_line_parser(argc, argv).options(named).positional(positional).style(style).run(), values);
+    po::notify(values);
+  } catch (const po::error& e) {
+    throw UsageError(std::string(e.what()) + " (try --help)");
   }
+  if (!scale.empty()) {
+    o.scale = lamina::sim::option_number("--scale", scale);
+    if (!(o.scale > 0)) throw UsageError("--scale must be positive");
+  }
+  if (!place.empty()) {
+    const auto v = lamina::sim::option_numbers("--place", place, ',', 3);
+    o.place = {v[0], v[1], v[2]};
+  }
+  if (!precision.empty()) {
+    o.precision_mm = lamina::sim::option_number("--precision", precision);
+    if (!(o.precision_mm > 0)) throw UsageError("--precision must be positive");
+  }
+  if (meshes.size() > 1) throw UsageError("one MESH only (got '" + meshes[0] + "' and '" + meshes[1] + "')");
+  if (!meshes.empty()) o.mesh = meshes[0];
   if (o.object.empty()) throw UsageError("--object is required (try --help)");
   if (o.describe && !o.mesh.empty()) throw UsageError("--describe takes no MESH");
   if (!o.describe && o.mesh.empty()) throw UsageError("MESH is required (try --help)");
