@@ -598,31 +598,60 @@ const char* json_type_name(const nlohmann::json& value) {
   return "null";
 }
 
-/// Adds a JSON value to a TOML table or array (`put` inserts one node) as
-/// the node the [scan] reader takes. Throws std::invalid_argument on what
-/// TOML has no value for (null, an integer beyond 64 bits).
-template <class Put>
-void put_toml(const nlohmann::json& value, Put put) {
-  if (value.is_boolean()) return put(toml::value<bool>(value.get<bool>()));
+void add_to_array(toml::array& array, const nlohmann::json& value);
+
+/// The JSON value `key: value` as the TOML node the [scan] reader takes.
+/// Throws std::invalid_argument on what TOML has no value for (null, an
+/// integer beyond 64 bits).
+void add_to_table(toml::table& table, const std::string& key, const nlohmann::json& value) {
   if (value.is_number_unsigned() &&
       value.get<std::uint64_t>() > static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max()))
     throw std::invalid_argument("is too large a number");
-  if (value.is_number_integer()) return put(toml::value<std::int64_t>(value.get<std::int64_t>()));
-  if (value.is_number_float()) return put(toml::value<double>(value.get<double>()));
-  if (value.is_string()) return put(toml::value<std::string>(value.get<std::string>()));
-  if (value.is_array()) {
+  if (value.is_boolean()) {
+    table.insert(key, value.get<bool>());
+  } else if (value.is_number_integer()) {
+    table.insert(key, value.get<std::int64_t>());
+  } else if (value.is_number_float()) {
+    table.insert(key, value.get<double>());
+  } else if (value.is_string()) {
+    table.insert(key, value.get<std::string>());
+  } else if (value.is_array()) {
     toml::array array;
-    for (const auto& element : value) put_toml(element, [&](auto&& node) { array.push_back(std::move(node)); });
-    return put(std::move(array));
+    for (const auto& element : value) add_to_array(array, element);
+    table.insert(key, std::move(array));
+  } else if (value.is_object()) {
+    toml::table inner;
+    for (const auto& item : value.items()) add_to_table(inner, item.key(), item.value());
+    table.insert(key, std::move(inner));
+  } else {
+    throw std::invalid_argument(std::string("must not be ") + json_type_name(value) +
+                                " (leave the field out to keep the configured value)");
   }
-  if (value.is_object()) {
-    toml::table table;
-    for (const auto& [key, element] : value.items())
-      put_toml(element, [&, &key = key](auto&& node) { table.insert(key, std::move(node)); });
-    return put(std::move(table));
+}
+
+void add_to_array(toml::array& array, const nlohmann::json& value) {
+  if (value.is_number_unsigned() &&
+      value.get<std::uint64_t>() > static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max()))
+    throw std::invalid_argument("is too large a number");
+  if (value.is_boolean()) {
+    array.push_back(value.get<bool>());
+  } else if (value.is_number_integer()) {
+    array.push_back(value.get<std::int64_t>());
+  } else if (value.is_number_float()) {
+    array.push_back(value.get<double>());
+  } else if (value.is_string()) {
+    array.push_back(value.get<std::string>());
+  } else if (value.is_array()) {
+    toml::array inner;
+    for (const auto& element : value) add_to_array(inner, element);
+    array.push_back(std::move(inner));
+  } else if (value.is_object()) {
+    toml::table inner;
+    for (const auto& item : value.items()) add_to_table(inner, item.key(), item.value());
+    array.push_back(std::move(inner));
+  } else {
+    throw std::invalid_argument("must not hold null");
   }
-  throw std::invalid_argument(std::string("must not be ") + json_type_name(value) +
-                              " (leave the field out to keep the configured value)");
 }
 
 }  // namespace
@@ -632,7 +661,7 @@ ScanConfig apply_plan(const Config& config, const protocol::PlanRequest& plan) {
   toml::table table;
   for (const auto& [key, value] : plan.fields.items()) {
     try {
-      put_toml(value, [&, &key = key](auto&& node) { table.insert(key, std::move(node)); });
+      add_to_table(table, key, value);
     } catch (const std::invalid_argument& e) {
       throw ConfigError(source, plan.line_of(key), "scan." + key, e.what());
     }

@@ -47,6 +47,9 @@ const char* to_string(ServiceErrorKind kind) noexcept;
 int to_http_status(ServiceErrorKind kind) noexcept;
 
 struct ServiceError {
+  ServiceError() = default;
+  ServiceError(ServiceErrorKind error_kind, std::string what, std::string at_field = {})
+      : kind(error_kind), message(std::move(what)), field(std::move(at_field)) {}
   ServiceErrorKind kind = ServiceErrorKind::internal;
   std::string message;  ///< what happened and what to do; shown to the client
   std::string field;    ///< the request field at fault (a plan's "z_max"), "" when none

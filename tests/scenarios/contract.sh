@@ -153,6 +153,7 @@ watch_pid=$!
 [ "$(status_field "s['plan'].get('levels'), s['plan'].get('spacing')")" = "(None, 8.0)" ] ||
   fail "the second scan kept the first one's plan: $(status_field "s['plan']")"
 wait_state scanning refining || fail "scan 2 did not start"
+for _ in $(seq 1200); do [ "$(status_field "s['levels_done']")" -ge 1 ] && break; sleep 0.1; done  # mid-scan
 LAMINA_TOKEN=$operator "$ctl" pause >"$work/pause" 2>&1 || fail "pause: $(cat "$work/pause")"
 wait_state paused || fail "pause did not pause"
 LAMINA_TOKEN=$operator "$ctl" resume >"$work/resume" 2>&1 || fail "resume: $(cat "$work/resume")"

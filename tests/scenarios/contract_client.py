@@ -79,7 +79,7 @@ async def follow(schema, url, token, out, seconds):
                 seen["levels"].append({"z": event["z"], "hits": event["hits"], "refined": event["refined"]})
             if kind == "state":
                 seen["states"].append(event["state"])
-                if event["state"] in ("done", "aborted", "fault") and seen["levels"]:
+                if event["state"] in ("done", "aborted", "fault"):
                     break
     with open(out, "w") as f:
         json.dump(seen, f, indent=1)
