@@ -199,8 +199,8 @@ public:
     for (const auto& [key, node] : *table_) {
       const std::string k(key.str());
       if (known_.count(k)) continue;
-      const std::size_t line = line_of(node) ? line_of(node) : line_;
-      throw ConfigError(file_, line, option(k), "unknown option" + did_you_mean(k, known_));
+      // A TOML node's own line, or (a posted plan) the line of its key in the body.
+      throw ConfigError(file_, line_of_key(k), option(k), "unknown option" + did_you_mean(k, known_));
     }
   }
 

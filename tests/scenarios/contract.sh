@@ -16,7 +16,10 @@ set -u
 build=${1:?usage: contract.sh BUILD_DIR laminad|fake}
 target=${2:?usage: contract.sh BUILD_DIR laminad|fake}
 source "$(dirname "$0")/e2e_lib.sh"
-e2e_setup "$build"
+build=$(cd "$build" && pwd) || { echo "FAIL: no build folder $1"; exit 1; }
+laminad=$(find "$build" -type f -name laminad -perm -u+x | head -n 1)
+[ -n "$laminad" ] || { echo "FAIL: laminad not built under $build"; exit 1; }
+work=$(mktemp -d /tmp/lamina-contract.XXXXXX)
 schema=$source_dir/protocol/schema/lamina-api.schema.json
 client=$here/contract_client.py
 ctl=$(find "$build" -type f -name laminactl -perm -u+x | head -n 1)
