@@ -40,7 +40,7 @@ struct FakeScanOptions {
   std::size_t triangles_per_level = 200;         ///< the skin grows by this much per level
   bool run_scans = true;                         ///< false: start_scan only changes state
   /// The configured plan; default: `levels` levels 2 mm apart from z = 1.
-  std::optional<ScanPlan> plan;
+  std::optional<ScanPlan> plan{};
   PlanReader plan_reader = take_plan_fields;
 };
 
