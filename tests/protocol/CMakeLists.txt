@@ -15,6 +15,7 @@ lamina_add_test_binary(protocol
     sha256_test.cpp
     tokens_test.cpp
     event_hub_test.cpp
+    events_test.cpp
     plan_validation_test.cpp
     router_test.cpp
     server_test.cpp

@@ -17,7 +17,17 @@ class RouterTest : public ::testing::Test {
   RouterTest()
       : tokens_(TokenStore::parse("viewer " + sha256_hex("v-token") + "\noperator " + sha256_hex("o-token") + "\n")),
         hub_(std::make_shared<EventHub>()),
-        service_(hub_, testing::FakeScanOptions{.run_scans = false}) {}
+        service_(hub_, testing::FakeScanOptions{.run_scans = false, .plan_reader = refuse_inverted_range}) {}
+
+  /// The fields of a posted plan are the service's to check (laminad reads
+  /// them with its config's [scan] reader); this one refuses z_max <= z_min,
+  /// as that reader does, naming the field.
+  static Result<ScanPlan> refuse_inverted_range(const ScanPlan& configured, const PlanRequest& plan) {
+    auto read = testing::take_plan_fields(configured, plan);
+    if (read && !(read.value().z_min < read.value().z_max))
+      return ServiceError{ServiceErrorKind::invalid_argument, "scan.z_max: must exceed z_min", "z_max"};
+    return read;
+  }
 
   Response call(const std::string& method, const std::string& target, const std::string& token = "o-token",
                 const std::string& body = {}, const std::string& if_none_match = {}) {
@@ -115,10 +125,15 @@ TEST_F(RouterTest, ScanBodiesAreValidatedFieldByField) {
   const Response bad_json = call("POST", "/api/v1/scan", "o-token", "{\"z_min\": ");
   EXPECT_EQ(bad_json.status, 400);
   EXPECT_EQ(body_of(bad_json)["field"], "body");
+  const Response not_object = call("POST", "/api/v1/scan", "o-token", "[1, 2]");
+  EXPECT_EQ(not_object.status, 400);
+  EXPECT_EQ(body_of(not_object)["field"], "body");
+  EXPECT_EQ(service_.calls("start_scan"), 0) << "a body that is no JSON object never reaches the service";
+  // A field the service refuses comes back as 400 naming the field, and no scan starts.
   const Response bad_field = call("POST", "/api/v1/scan", "o-token", R"({"z_min": 5, "z_max": 2})");
   EXPECT_EQ(bad_field.status, 400);
   EXPECT_EQ(body_of(bad_field)["field"], "z_max");
-  EXPECT_EQ(service_.calls("start_scan"), 0);
+  EXPECT_EQ(service_.status().state, ScanState::idle);
 
   const Response started = call("POST", "/api/v1/scan", "o-token", R"({"levels": 3})");
   EXPECT_EQ(started.status, 202);
