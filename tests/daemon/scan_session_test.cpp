@@ -746,8 +746,17 @@ TEST_P(ScanPlanFieldTest, APostedFieldDoesWhatTheSameFieldInTheConfigDoes) {
   ASSERT_TRUE(status.plan);
   const nlohmann::json shown = *status.plan;
   ASSERT_TRUE(shown.contains(field.name)) << shown.dump();
-  if (field.value.is_number()) EXPECT_NEAR(shown[field.name].get<double>(), field.value.get<double>(), 1e-12);
-  else if (std::string(field.name) != "normal") EXPECT_EQ(shown[field.name], field.value) << shown.dump();
+  // The plan in force shows the value as applied (a normal comes back unit length).
+  if (field.value.is_number()) {
+    EXPECT_NEAR(shown[field.name].get<double>(), field.value.get<double>(), 1e-12);
+  } else if (std::string(field.name) == "normal") {
+    const double length = std::hypot(field.value[0].get<double>(), field.value[1].get<double>(),
+                                     field.value[2].get<double>());
+    for (int axis = 0; axis < 3; ++axis)
+      EXPECT_NEAR(shown["normal"][axis].get<double>(), field.value[axis].get<double>() / length, 1e-12) << shown.dump();
+  } else {
+    EXPECT_EQ(shown[field.name], field.value) << shown.dump();
+  }
   const Outcome in_file = run(with_scan_lines(base, field.name, field.lines), std::nullopt);
   ASSERT_FALSE(posted.hits.empty());
   EXPECT_TRUE(posted == in_file) << field.name << ": the posted plan and the config differ (" << posted.hits.size()
