@@ -25,5 +25,5 @@ lamina_add_library(lamina_sim
 
 lamina_add_executable(lamina-sim
   SOURCES main.cpp
-  DEPS lamina_sim
+  DEPS lamina_sim Boost::program_options
 )

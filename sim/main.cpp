@@ -15,6 +15,7 @@
 #include <tuple>
 #include <vector>
 
+#include <boost/program_options.hpp>
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
@@ -81,52 +82,76 @@ struct CommandLine {
 };
 
 CommandLine parse(int argc, char** argv) {
+  namespace po = boost::program_options;
   CommandLine c;
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) throw UsageError(arg + " needs a value");
-      return argv[++i];
-    };
-    if (arg == "--object") c.object = value();
-    else if (arg == "--scale") {
-      c.scale = lamina::sim::option_number(arg, value());
-      if (!(c.scale > 0)) throw UsageError("--scale must be positive");
-    } else if (arg == "--place") {
-      const auto v = lamina::sim::option_numbers(arg, value(), ',', 3);
-      c.place = {v[0], v[1], v[2]};
-    } else if (arg == "--protocol") {
-      c.protocol = value();
-      if (c.protocol != "grbl" && c.protocol != "modbus-tcp" && c.protocol != "modbus-rtu" && c.protocol != "arm")
-        throw UsageError("--protocol: '" + c.protocol + "' is not one of grbl, modbus-tcp, modbus-rtu, arm");
-    } else if (arg == "--pty") c.pty = value();
-    else if (arg == "--listen") c.listen = value();
-    else if (arg == "--stylus-radius") {
-      c.stylus_radius = lamina::sim::option_number(arg, value());
-      if (!(c.stylus_radius > 0)) throw UsageError("--stylus-radius must be positive");
-    } else if (arg == "--noise") {
-      c.noise = lamina::sim::option_number(arg, value());
-      if (c.noise < 0) throw UsageError("--noise must not be negative");
-    } else if (arg == "--seed") {
-      const double s = lamina::sim::option_number(arg, value());
-      if (s < 0 || s != std::floor(s)) throw UsageError("--seed must be a non-negative integer");
-      c.seed = static_cast<std::uint64_t>(s);
-    } else if (arg == "--fault") c.fault_text = value();
-    else if (arg == "--time-scale") {
-      c.time_scale = lamina::sim::option_number(arg, value());
-      if (!(c.time_scale > 0)) throw UsageError("--time-scale must be positive");
-    } else if (arg == "--trace-levels") {
-      auto v = lamina::sim::option_numbers(arg, value(), ':', 3);
-      if (!(v[2] > 0) || v[1] < v[0]) throw UsageError("--trace-levels: need FROM <= TO and STEP > 0");
-      c.trace_levels = v;
-    } else if (arg == "--envelope") {
-      c.envelope = lamina::sim::option_numbers(arg, value(), ',', 6);
-      if (!(c.envelope[0] < c.envelope[3] && c.envelope[1] < c.envelope[4] && c.envelope[2] < c.envelope[5]))
-        throw UsageError("--envelope: each minimum must be below its maximum");
-    } else if (arg == "--allow-open") c.allow_open = true;
-    else if (arg == "--shaft-check") c.shaft_check = true;
-    else if (arg == "--log-level") c.log_level = value();
-    else throw UsageError("unknown option '" + arg + "' (try --help)");
+  // Values are read as text and checked below, so each error names the
+  // option and says what it needs.
+  std::string scale, place, stylus_radius, noise, seed, time_scale, trace_levels, envelope;
+  po::options_description options;
+  options.add_options()                                  //
+      ("object", po::value(&c.object))                  //
+      ("scale", po::value(&scale))                      //
+      ("place", po::value(&place))                      //
+      ("protocol", po::value(&c.protocol))              //
+      ("pty", po::value(&c.pty))                        //
+      ("listen", po::value(&c.listen))                  //
+      ("stylus-radius", po::value(&stylus_radius))      //
+      ("noise", po::value(&noise))                      //
+      ("seed", po::value(&seed))                        //
+      ("fault", po::value(&c.fault_text))               //
+      ("time-scale", po::value(&time_scale))            //
+      ("trace-levels", po::value(&trace_levels))        //
+      ("envelope", po::value(&envelope))                //
+      ("allow-open", po::bool_switch(&c.allow_open))    //
+      ("shaft-check", po::bool_switch(&c.shaft_check))  //
+      ("log-level", po::value(&c.log_level));
+  po::variables_map values;
+  try {
+    // Whole option names only, as the other command lines: --obj is no --object.
+    const int style = po::command_line_style::default_style & ~po::command_line_style::allow_guessing;
+    po::store(po::command_line_parser(argc, argv).options(options).style(style).run(), values);
+    po::notify(values);
+  } catch (const po::error& e) {
+    throw UsageError(std::string(e.what()) + " (try --help)");
+  }
+  const auto given = [&](const char* name) { return values.count(name) > 0; };
+  if (given("scale")) {
+    c.scale = lamina::sim::option_number("--scale", scale);
+    if (!(c.scale > 0)) throw UsageError("--scale must be positive");
+  }
+  if (given("place")) {
+    const auto v = lamina::sim::option_numbers("--place", place, ',', 3);
+    c.place = {v[0], v[1], v[2]};
+  }
+  if (given("protocol") && c.protocol != "grbl" && c.protocol != "modbus-tcp" && c.protocol != "modbus-rtu" &&
+      c.protocol != "arm")
+    throw UsageError("--protocol: '" + c.protocol + "' is not one of grbl, modbus-tcp, modbus-rtu, arm");
+  if (given("stylus-radius")) {
+    c.stylus_radius = lamina::sim::option_number("--stylus-radius", stylus_radius);
+    if (!(c.stylus_radius > 0)) throw UsageError("--stylus-radius must be positive");
+  }
+  if (given("noise")) {
+    c.noise = lamina::sim::option_number("--noise", noise);
+    if (c.noise < 0) throw UsageError("--noise must not be negative");
+  }
+  if (given("seed")) {
+    const double s = lamina::sim::option_number("--seed", seed);
+    if (s < 0 || s != std::floor(s)) throw UsageError("--seed must be a non-negative integer");
+    c.seed = static_cast<std::uint64_t>(s);
+  }
+  if (given("time-scale")) {
+    c.time_scale = lamina::sim::option_number("--time-scale", time_scale);
+    if (!(c.time_scale > 0)) throw UsageError("--time-scale must be positive");
+  }
+  if (given("trace-levels")) {
+    auto v = lamina::sim::option_numbers("--trace-levels", trace_levels, ':', 3);
+    if (!(v[2] > 0) || v[1] < v[0]) throw UsageError("--trace-levels: need FROM <= TO and STEP > 0");
+    c.trace_levels = v;
+  }
+  if (given("envelope")) {
+    c.envelope = lamina::sim::option_numbers("--envelope", envelope, ',', 6);
+    if (!(c.envelope[0] < c.envelope[3] && c.envelope[1] < c.envelope[4] && c.envelope[2] < c.envelope[5]))
+      throw UsageError("--envelope: each minimum must be below its maximum");
   }
   if (c.object.empty()) throw UsageError("--object is required (try --help)");
   if (c.protocol.empty()) throw UsageError("--protocol is required (try --help)");
