@@ -434,7 +434,11 @@ void read_scan(Table& t, Config& config, bool plan) {
       t.fail("spacing", "is larger than the range z_max - z_min = " + format_number(s.z_max - s.z_min));
     if ((s.z_max - s.z_min) / *s.spacing > 100000) t.fail("spacing", "gives more than 100000 levels");
   }
-  (void)t.get(has_levels ? "spacing" : "levels");
+  // Both names are known, whichever of the two was read: a misspelt one
+  // then gets its "did you mean" (a plan naming neither reads `levels` when
+  // the config has it, so `spacing` was never asked for).
+  (void)t.get("spacing");
+  (void)t.get("levels");
 
   s.strategy = static_cast<ScanStrategy>(
       t.choice<3>("strategy", static_cast<std::size_t>(s.strategy), {"contour-follow", "radial", "trace"}));
