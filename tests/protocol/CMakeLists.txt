@@ -6,7 +6,7 @@ target_include_directories(lamina_protocol_fake PUBLIC ${PROJECT_SOURCE_DIR})
 
 lamina_add_executable(protocol-fake-server
   SOURCES fake_server_main.cpp
-  DEPS lamina_protocol_fake
+  DEPS lamina_protocol_fake lamina_daemon Boost::program_options
 )
 
 lamina_add_test_binary(protocol
@@ -15,6 +15,7 @@ lamina_add_test_binary(protocol
     sha256_test.cpp
     tokens_test.cpp
     event_hub_test.cpp
+    events_test.cpp
     plan_validation_test.cpp
     router_test.cpp
     server_test.cpp
