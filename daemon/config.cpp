@@ -31,6 +31,7 @@ const char* to_string(DriverKind d) noexcept {
     case DriverKind::grbl: return "grbl";
     case DriverKind::modbus: return "modbus";
     case DriverKind::arm: return "arm";
+    case DriverKind::ippdme: return "ippdme";
   }
   return "?";
 }
@@ -308,6 +309,15 @@ void read_registers(Table& t, ModbusRegisterMap& map) {
   t.reject_unknown();
 }
 
+void read_ippdme(Table& t, IppdmeConfig& out) {
+  out.host = t.string("host", out.host);
+  out.port = static_cast<std::uint16_t>(t.integer("port", out.port, 1, 65535));
+  out.tool = t.string("tool", out.tool, true);
+  out.connect_timeout_s = in_range(t, "connect_timeout_s", out.connect_timeout_s, 0.01, 600);
+  out.reply_timeout_s = in_range(t, "reply_timeout_s", out.reply_timeout_s, 0.01, 600);
+  t.reject_unknown();
+}
+
 void read_modbus(Table& t, ModbusConfig& out) {
   out.transport = static_cast<ModbusTransport>(t.choice<2>("transport", 0, {"tcp", "rtu"}));
   out.host = t.string("host", out.host);
@@ -346,7 +356,7 @@ std::array<double, 4> plane_box(const drivers::Envelope& e, const PlaneFrame& f)
 void read_machine(Table& t, Config& config, const std::filesystem::path& base) {
   MachineConfig& m = config.machine;
   m.kind = static_cast<drivers::MachineKind>(t.choice<2>("kind", 0, {"table", "arm"}));
-  m.driver = static_cast<DriverKind>(t.choice<4>("driver", 0, {"sim", "grbl", "modbus", "arm"}));
+  m.driver = static_cast<DriverKind>(t.choice<5>("driver", 0, {"sim", "grbl", "modbus", "arm", "ippdme"}));
   const auto lo = t.vector<3>("envelope_min", {m.envelope.min.x, m.envelope.min.y, m.envelope.min.z});
   const auto hi = t.vector<3>("envelope_max", {m.envelope.max.x, m.envelope.max.y, m.envelope.max.z});
   for (int axis = 0; axis < 3; ++axis)
@@ -369,8 +379,10 @@ void read_machine(Table& t, Config& config, const std::filesystem::path& base) {
 
   Table serial = t.sub("serial");
   Table modbus = t.sub("modbus");
+  Table ippdme = t.sub("ippdme");
   read_serial(serial, m.serial, base);
   read_modbus(modbus, m.modbus);
+  read_ippdme(ippdme, m.ippdme);
   const bool needs_serial = m.driver == DriverKind::grbl || m.driver == DriverKind::arm ||
                             (m.driver == DriverKind::modbus && m.modbus.transport == ModbusTransport::rtu);
   if (needs_serial && !serial.present())

@@ -30,7 +30,7 @@ private:
   std::size_t line_;
 };
 
-enum class DriverKind { sim, grbl, modbus, arm };
+enum class DriverKind { sim, grbl, modbus, arm, ippdme };
 enum class ModbusTransport { tcp, rtu };
 enum class ScanStrategy { contour_follow, radial, trace };
 const char* to_string(DriverKind d) noexcept;
@@ -91,6 +91,15 @@ struct ModbusConfig {
   ModbusRegisterMap registers;
 };
 
+/// [machine.ippdme]: a CMM controller that speaks I++ DME (DESIGN.md section 4.8).
+struct IppdmeConfig {
+  std::string host = "127.0.0.1";
+  std::uint16_t port = 1294;
+  std::string tool;                     ///< FindTool/ChangeTool by this name; "" keeps the active tool
+  double connect_timeout_s = 5;         ///< to connect and for each command that does not move
+  double reply_timeout_s = 5;           ///< a command's '&' and '%' (motions: plus their own time)
+};
+
 struct MachineConfig {
   drivers::MachineKind kind = drivers::MachineKind::table;
   DriverKind driver = DriverKind::sim;
@@ -101,6 +110,7 @@ struct MachineConfig {
   bool home_on_start = true;            ///< home before the first level of a scan
   SerialConfig serial;
   ModbusConfig modbus;
+  IppdmeConfig ippdme;
 };
 
 struct ProbeConfig {

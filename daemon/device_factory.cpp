@@ -4,6 +4,7 @@
 
 #include "drivers/arm_device.hpp"
 #include "drivers/grbl_device.hpp"
+#include "drivers/ippdme_device.hpp"
 #include "drivers/modbus_device.hpp"
 #include "sim/fault_spec.hpp"
 #include "sim/machine.hpp"
@@ -98,6 +99,25 @@ std::shared_ptr<drivers::Device> make_device(const Config& config, boost::asio::
       options.map.units_per_mm = r.counts_per_mm;
       options.map.feed_scale = r.feed_counts_per_mm_per_min;
       return std::make_shared<drivers::ModbusDevice>(executor, options, log);
+    }
+    case DriverKind::ippdme: {
+      drivers::IppdmeOptions options;
+      const auto& d = config.machine.ippdme;
+      options.host = d.host;
+      options.port = d.port;
+      options.tool = d.tool;
+      options.envelope = config.machine.envelope;
+      options.stylus_radius_mm = config.probe.stylus_radius;
+      options.approach_mm = config.probe.approach;
+      options.search_mm = config.probe.search;
+      options.retract_mm = config.probe.retract;
+      options.touch_feed_mm_per_min = config.probe.touch_feed_mm_per_min;
+      options.travel_feed_mm_per_min = config.machine.travel_feed_mm_per_min;
+      const auto ms = [](double s) { return std::chrono::milliseconds(static_cast<long>(s * 1000)); };
+      options.connect_timeout = ms(d.connect_timeout_s);
+      options.reply_timeout = ms(d.reply_timeout_s);
+      options.motion_margin = ms(config.machine.timeout_s);
+      return std::make_shared<drivers::IppdmeDevice>(executor, options, log);
     }
     case DriverKind::arm: {
       drivers::ArmOptions options;

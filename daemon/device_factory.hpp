@@ -1,5 +1,5 @@
 #pragma once
-// Builds the configured machine ([machine] driver = sim | grbl | modbus | arm)
+// Builds the configured machine ([machine] driver = sim | grbl | modbus | arm | ippdme)
 // behind the one Device interface. main owns the result; nothing else knows
 // which driver it is.
 

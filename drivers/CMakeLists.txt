@@ -1,4 +1,4 @@
-# lamina_drivers: the Device interface and the GRBL, Modbus and arm drivers.
+# lamina_drivers: the Device interface and the GRBL, Modbus, I++ DME and arm drivers.
 lamina_add_library(lamina_drivers
   SOURCES
     arm_device.cpp
@@ -9,6 +9,8 @@ lamina_add_library(lamina_drivers
     errors.cpp
     grbl_device.cpp
     grbl_parser.cpp
+    ippdme_device.cpp
+    ippdme_parser.cpp
     modbus_device.cpp
     modbus_map.cpp
     serial_line.cpp

@@ -1,5 +1,7 @@
 #include "drivers/device.hpp"
 
+#include "drivers/errors.hpp"
+
 namespace lamina::drivers {
 
 const char* to_string(DeviceState s) noexcept {
@@ -13,6 +15,12 @@ const char* to_string(DeviceState s) noexcept {
     case DeviceState::alarm: return "alarm";
   }
   return "unknown";
+}
+
+void Device::scan_contour(const ContourScanRequest&, Handler<std::vector<ScanPoint>> done) {
+  query_status([done = std::move(done), name = info().name](Result<DeviceStatus>) {
+    done(make_error(DeviceError::unsupported, name + ": this device cannot scan a contour (no scanning probe)"));
+  });
 }
 
 }  // namespace lamina::drivers

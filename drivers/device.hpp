@@ -13,11 +13,15 @@
 // exception. One motion operation at a time: a second one while the first is
 // pending completes with DeviceError::busy.
 //
+// Scanning probes add one optional operation, scan_contour(): a device that
+// cannot scan keeps the default (can_scan_contours() false, unsupported).
+//
 // Blocking callers (the scan session thread) use drivers/sync.hpp.
 
 #include <cstdint>
 #include <functional>
 #include <string>
+#include <vector>
 
 #include "drivers/errors.hpp"
 #include "drivers/result.hpp"
@@ -64,6 +68,25 @@ struct ArmSample {
   std::uint32_t buttons = 0;  ///< bit 0: take point, bit 1: end of level
 };
 
+/// One unknown-contour scan (scanning probes, DESIGN.md section 4.8): from a
+/// point of the part, the stylus follows the part's section by a plane,
+/// keeping contact, once around back to its start.
+struct ContourScanRequest {
+  Vec3 start;                ///< ball centre where a touch met the contour, mm
+  Vec3 start_normal;         ///< unit, in the plane: the surface's side of the stylus there (out of the material)
+  Vec3 plane_normal;         ///< unit normal of the scanning plane (the level's)
+  Vec3 direction;            ///< unit, in the plane: which way round to go first
+  double step_mm = 1.0;      ///< mean distance between the reported points
+  double feed_mm_per_min = 600;   ///< scanning speed
+  double max_length_mm = 5000;    ///< the contour is not expected to be longer: bounds the operation's time
+};
+
+/// One point of a contour scan.
+struct ScanPoint {
+  Vec3 position;             ///< ball centre, mm
+  Vec3 normal;               ///< unit surface normal the probe measured there (toward the stylus)
+};
+
 struct DeviceInfo {
   std::string name;       ///< e.g. "grbl 1.1h on /dev/ttyUSB0"
   MachineKind kind = MachineKind::table;
@@ -100,6 +123,13 @@ public:
   /// DeviceError::unsupported.
   virtual void start_stream(std::function<void(const ArmSample&)> on_sample, Handler<void> ended) = 0;
   virtual void stop_stream() = 0;
+
+  /// Scanning probes (optional): whether scan_contour() can be asked for.
+  virtual bool can_scan_contours() const { return false; }
+  /// One unknown-contour scan; yields the points in scan order, the start
+  /// first, ending back near it. A motion operation. The default completes
+  /// with DeviceError::unsupported (through query_status, so never inline).
+  virtual void scan_contour(const ContourScanRequest& request, Handler<std::vector<ScanPoint>> done);
 };
 
 }  // namespace lamina::drivers

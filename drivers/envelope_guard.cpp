@@ -40,5 +40,12 @@ void EnvelopeGuard::start_stream(std::function<void(const ArmSample&)> on_sample
   inner_->start_stream(std::move(on_sample), std::move(ended));
 }
 void EnvelopeGuard::stop_stream() { inner_->stop_stream(); }
+bool EnvelopeGuard::can_scan_contours() const { return inner_->can_scan_contours(); }
+
+void EnvelopeGuard::scan_contour(const ContourScanRequest& request, Handler<std::vector<ScanPoint>> done) {
+  if (auto ok = envelope_.check(request.start); !ok)
+    return refuse<std::vector<ScanPoint>>(*inner_, std::move(done), ok.error());
+  inner_->scan_contour(request, std::move(done));
+}
 
 }  // namespace lamina::drivers

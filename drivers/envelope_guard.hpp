@@ -28,6 +28,10 @@ public:
   void clear_alarm(Handler<void> done) override;
   void start_stream(std::function<void(const ArmSample&)> on_sample, Handler<void> ended) override;
   void stop_stream() override;
+  bool can_scan_contours() const override;
+  /// outside_envelope when the scan's start lies outside; else delegated
+  /// (the inner driver bounds the scan itself).
+  void scan_contour(const ContourScanRequest& request, Handler<std::vector<ScanPoint>> done) override;
 
   const Envelope& envelope() const noexcept { return envelope_; }
 

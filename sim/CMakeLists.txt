@@ -3,9 +3,11 @@
 lamina_add_library(lamina_sim
   SOURCES
     arm_emulator.cpp
+    contour_trace.cpp
     emulator_link.cpp
     fault_spec.cpp
     grbl_emulator.cpp
+    ippdme_emulator.cpp
     machine.cpp
     modbus_emulator.cpp
     option_values.cpp

@@ -22,6 +22,7 @@
 #include "sim/arm_emulator.hpp"
 #include "sim/fault_spec.hpp"
 #include "sim/grbl_emulator.hpp"
+#include "sim/ippdme_emulator.hpp"
 #include "sim/machine.hpp"
 #include "sim/modbus_emulator.hpp"
 #include "sim/part.hpp"
@@ -32,10 +33,11 @@ namespace {
 
 constexpr const char* k_usage =
     "usage: lamina-sim --object MESH [--scale S] [--place X,Y,Z]\n"
-    "                  --protocol grbl|modbus-tcp|modbus-rtu|arm (--pty LINK | --listen HOST:PORT)\n"
+    "                  --protocol grbl|modbus-tcp|modbus-rtu|arm|ippdme (--pty LINK | --listen HOST:PORT)\n"
     "                  [--stylus-radius R] [--noise SIGMA] [--seed N] [--fault SPEC]\n"
     "                  [--time-scale K] [--trace-levels FROM:TO:STEP] [--allow-open] [--shaft-check]\n"
-    "                  [--envelope X0,Y0,Z0,X1,Y1,Z1] [--log-level LEVEL]\n"
+    "                  [--envelope X0,Y0,Z0,X1,Y1,Z1] [--dme-version V] [--dme-quirks LIST]\n"
+    "                  [--log-level LEVEL]\n"
     "\n"
     "Emulates a machine probing the part MESH (an OFF/PLY/STL/OBJ file, or a primitive:\n"
     "sphere:R, box:X,Y,Z, cylinder:R,H, torus:R,r, double-torus:R,r; mm).\n"
@@ -45,9 +47,11 @@ constexpr const char* k_usage =
     "  --object MESH          the part (required)\n"
     "  --scale S              scale the part by S (default 1)\n"
     "  --place X,Y,Z          put the part's bounding-box bottom centre here, mm (default 150,150,0)\n"
-    "  --protocol P           grbl (GRBL 1.1), modbus-tcp, modbus-rtu, arm (DESIGN.md 4.4-4.6)\n"
+    "  --protocol P           grbl (GRBL 1.1), modbus-tcp, modbus-rtu, arm (DESIGN.md 4.4-4.6),\n"
+    "                         ippdme (an I++ DME server, a CMM controller; DESIGN.md 4.8)\n"
     "  --pty LINK             serve on a pseudo-terminal; LINK becomes a symlink to it\n"
-    "  --listen HOST:PORT     serve on TCP (grbl, arm, modbus-tcp; default port 1502 for modbus-tcp)\n"
+    "  --listen HOST:PORT     serve on TCP (grbl, arm, modbus-tcp, ippdme; default port 1502 for\n"
+    "                         modbus-tcp, 1294 for ippdme)\n"
     "  --stylus-radius R      stylus ball radius, mm (default 1)\n"
     "  --noise SIGMA          Gaussian noise on each touch, mm one sigma (default 0)\n"
     "  --seed N               seeds noise, faults and the arm operator (default 1)\n"
@@ -57,6 +61,12 @@ constexpr const char* k_usage =
     "  --allow-open           accept a mesh that does not bound a volume\n"
     "  --shaft-check          refuse moves that drive the vertical stylus shaft into the part\n"
     "  --envelope ...         machine travel, mm (default 0,0,0,300,300,200)\n"
+    "  --dme-version V        ippdme: what GetDMEVersion answers (default 1.4.3); 1.4 or 1.3: error\n"
+    "                         0501 (no GetDMEVersion) and the 1.4 form of ScanInPlaneEndIsSphere\n"
+    "  --dme-quirks LIST      ippdme: behave as other servers do, any of lf (LF line ends),\n"
+    "                         reordered (a point's items in another order), unquoted (error\n"
+    "                         strings), events (E0000 position reports while moving), slow-ack\n"
+    "                         ('&' 20 ms late, a command before it is error 0008)\n"
     "  --log-level LEVEL      trace|debug|info|warn|error|off, on stderr (default info)\n"
     "  --help                 show this text\n"
     "  --version              show the version\n"
@@ -71,7 +81,7 @@ struct UsageError : std::runtime_error {
 };
 
 struct CommandLine {
-  std::string object, protocol, pty, listen, fault_text, log_level = "info";
+  std::string object, protocol, pty, listen, fault_text, log_level = "info", dme_version = "1.4.3", dme_quirks;
   double scale = 1, stylus_radius = 1, noise = 0, time_scale = 1;
   lamina::sim::Vec3 place{150, 150, 0};
   std::uint64_t seed = 1;
@@ -97,8 +107,9 @@ CommandLine parse(int argc, char** argv) {
       c.place = {v[0], v[1], v[2]};
     } else if (arg == "--protocol") {
       c.protocol = value();
-      if (c.protocol != "grbl" && c.protocol != "modbus-tcp" && c.protocol != "modbus-rtu" && c.protocol != "arm")
-        throw UsageError("--protocol: '" + c.protocol + "' is not one of grbl, modbus-tcp, modbus-rtu, arm");
+      if (c.protocol != "grbl" && c.protocol != "modbus-tcp" && c.protocol != "modbus-rtu" && c.protocol != "arm" &&
+          c.protocol != "ippdme")
+        throw UsageError("--protocol: '" + c.protocol + "' is not one of grbl, modbus-tcp, modbus-rtu, arm, ippdme");
     } else if (arg == "--pty") c.pty = value();
     else if (arg == "--listen") c.listen = value();
     else if (arg == "--stylus-radius") {
@@ -126,6 +137,11 @@ CommandLine parse(int argc, char** argv) {
     } else if (arg == "--allow-open") c.allow_open = true;
     else if (arg == "--shaft-check") c.shaft_check = true;
     else if (arg == "--log-level") c.log_level = value();
+    else if (arg == "--dme-version") {
+      c.dme_version = value();
+      if (c.dme_version.empty() || c.dme_version.find_first_not_of("0123456789.") != std::string::npos)
+        throw UsageError("--dme-version: '" + c.dme_version + "' is not a version like 1.4.3");
+    } else if (arg == "--dme-quirks") c.dme_quirks = value();
     else throw UsageError("unknown option '" + arg + "' (try --help)");
   }
   if (c.object.empty()) throw UsageError("--object is required (try --help)");
@@ -133,6 +149,9 @@ CommandLine parse(int argc, char** argv) {
   if (c.pty.empty() == c.listen.empty()) throw UsageError("give exactly one of --pty LINK or --listen HOST:PORT");
   if (c.protocol == "modbus-rtu" && c.pty.empty()) throw UsageError("--protocol modbus-rtu needs --pty LINK");
   if (c.protocol == "modbus-tcp" && !c.pty.empty()) throw UsageError("--protocol modbus-tcp needs --listen HOST:PORT");
+  if (c.protocol == "ippdme" && !c.pty.empty()) throw UsageError("--protocol ippdme needs --listen HOST:PORT (TCP)");
+  if (c.protocol != "ippdme" && (c.dme_version != "1.4.3" || !c.dme_quirks.empty()))
+    throw UsageError("--dme-version and --dme-quirks are for --protocol ippdme");
   if (c.protocol == "arm" && !c.trace_levels) throw UsageError("--protocol arm needs --trace-levels FROM:TO:STEP");
   return c;
 }
@@ -172,6 +191,7 @@ int main(int argc, char** argv) {
     c = parse(argc, argv);
     faults = parse_fault_spec(c.fault_text);
     (void)parse_part_spec(c.object);
+    (void)parse_ippdme_quirks(c.dme_quirks);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "lamina-sim: %s\n", e.what());
     return 2;
@@ -231,6 +251,16 @@ int main(int argc, char** argv) {
       o.seed = c.seed;
       o.on_ready = [&](const std::string& endpoint) { announce("arm", endpoint); };
       result = run_arm_emulator(machine, o, log, g_stop);
+    } else if (c.protocol == "ippdme") {
+      IppdmeEmulatorOptions o;
+      std::tie(o.host, o.port) = split_listen(c.listen, 1294);
+      o.faults = faults;
+      o.time_scale = c.time_scale;
+      o.seed = c.seed;
+      o.version = c.dme_version;
+      o.quirks = parse_ippdme_quirks(c.dme_quirks);
+      o.on_ready = [&](const std::string& endpoint) { announce("ippdme", endpoint); };
+      result = run_ippdme_emulator(machine, o, log, g_stop);
     } else {
       ModbusEmulatorOptions o;
       o.transport = c.protocol == "modbus-tcp" ? ModbusTransport::tcp : ModbusTransport::rtu;

@@ -73,7 +73,8 @@ if(LAMINA_TESTS)
   foreach(scan IN ITEMS sim:sphere sim:torus sim:handle sim:knot1 grbl:sphere grbl:torus grbl:handle grbl:knot1
                         modbus-tcp:sphere modbus-tcp:torus modbus-tcp:handle modbus-tcp:knot1
                         modbus-rtu:sphere modbus-rtu:torus modbus-rtu:handle
-                        arm:sphere arm:torus arm:handle arm:knot1)
+                        arm:sphere arm:torus arm:handle arm:knot1
+                        ippdme:sphere ippdme:torus ippdme:handle ippdme:knot1)
     string(REPLACE ":" ";" parts ${scan})
     list(GET parts 0 path)
     list(GET parts 1 part)
@@ -81,6 +82,7 @@ if(LAMINA_TESTS)
     lamina_add_scenario(${name} scenarios/e2e_scan.sh LABELS e2e ARGS ${path} ${part} SKIP_RETURN_CODE 77)
   endforeach()
   lamina_add_scenario(e2e_faults scenarios/e2e_faults.sh LABELS e2e)
+  lamina_add_scenario(e2e_ippdme_faults scenarios/e2e_ippdme_faults.sh LABELS e2e)
 endif()
 if(LAMINA_BENCH)
   add_subdirectory(bench)

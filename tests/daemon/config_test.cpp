@@ -251,6 +251,28 @@ TEST(Config, ModbusRegisterMapIsOverridableAndChecked) {
   EXPECT_NO_THROW((void)parse_config("[machine.modbus.registers]\nstatus = 50\ntarget_x = 50\n", k_source));
 }
 
+TEST(Config, IppdmeKeysAndTheirDefaults) {
+  const Config defaults = parse_config("[machine]\ndriver = \"ippdme\"\n", k_source);
+  EXPECT_EQ(defaults.machine.driver, DriverKind::ippdme);
+  EXPECT_EQ(defaults.machine.ippdme.host, "127.0.0.1");
+  EXPECT_EQ(defaults.machine.ippdme.port, 1294);
+  EXPECT_EQ(defaults.machine.ippdme.tool, "");
+  const Config c = parse_config(
+      "[machine]\ndriver = \"ippdme\"\n[machine.ippdme]\nhost = \"cmm.lab\"\nport = 4711\ntool = \"Probe_1mm\"\n"
+      "connect_timeout_s = 2\nreply_timeout_s = 8\n",
+      k_source);
+  EXPECT_EQ(c.machine.ippdme.host, "cmm.lab");
+  EXPECT_EQ(c.machine.ippdme.port, 4711);
+  EXPECT_EQ(c.machine.ippdme.tool, "Probe_1mm");
+  EXPECT_EQ(c.machine.ippdme.connect_timeout_s, 2);
+  EXPECT_EQ(c.machine.ippdme.reply_timeout_s, 8);
+  expect_error("[machine.ippdme]\nport = 0\n", "machine.ippdme.port", 2);
+  expect_error("[machine.ippdme]\nhost = \"\"\n", "machine.ippdme.host", 2);
+  expect_error("[machine.ippdme]\nreply_timeout_s = 0\n", "machine.ippdme.reply_timeout_s", 2);
+  expect_error("[machine.ippdme]\ntol = \"x\"\n", "machine.ippdme.tol", 2, "did you mean 'tool'");
+  expect_error("[machine]\ndriver = \"ipp\"\n", "machine.driver", 2, "ippdme");
+}
+
 TEST(Config, SimPartAndFaultsUseTheSimulatorsParsers) {
   expect_error("[sim]\nobject = \"sphere:-3\"\n", "sim.object", 2, "positive");
   expect_error("[sim]\nfaults = \"drop=2\"\n", "sim.faults", 2);

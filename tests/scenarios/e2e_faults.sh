@@ -4,7 +4,8 @@
 # with nothing behind it), with something that prints garbage on the line,
 # and with a machine that starts well and then fails mid-scan (lamina-sim
 # --fault: corrupted bytes on GRBL, a Modbus device that falls silent, a
-# GRBL cable pulled). Each must:
+# GRBL cable pulled; I++ DME's mid-scan faults and their resume are in
+# e2e_ippdme_faults.sh). Each must:
 #   - exit non-zero (2 for a config error), not by a signal, within 60 s;
 #   - say what is wrong, naming the device (its path or host:port) or the
 #     config option and its line;
@@ -94,6 +95,8 @@ make_config rtu-unplugged modbus-rtu "machine.serial.device=\"$work/absent-rtu\"
 port=$($PY -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])')
 make_config tcp-unplugged modbus-tcp 'machine.modbus.host="127.0.0.1"' "machine.modbus.port=$port" &&
   expect_failure tcp-unplugged "127.0.0.1:$port" 1
+make_config ippdme-unplugged ippdme 'machine.ippdme.host="127.0.0.1"' "machine.ippdme.port=$port" &&
+  expect_failure ippdme-unplugged "127.0.0.1:$port" 1
 
 # --- garbage: something that is not the machine prints garbage ---
 start_peer() {  # start_peer READY SOCAT_ADDRESS: socat ADDRESS SYSTEM:'yes garbage'
@@ -115,6 +118,11 @@ port=$($PY -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(
 make_config tcp-garbage modbus-tcp 'machine.modbus.host="127.0.0.1"' "machine.modbus.port=$port" &&
   start_peer "(exec 3<>/dev/tcp/127.0.0.1/$port) 2>/dev/null" "TCP-LISTEN:$port,bind=127.0.0.1,reuseaddr,fork" &&
   expect_failure tcp-garbage "127.0.0.1:$port" 1
+stop_peer
+port=$($PY -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])')
+make_config ippdme-garbage ippdme 'machine.ippdme.host="127.0.0.1"' "machine.ippdme.port=$port" &&
+  start_peer "(exec 3<>/dev/tcp/127.0.0.1/$port) 2>/dev/null" "TCP-LISTEN:$port,bind=127.0.0.1,reuseaddr,fork" &&
+  expect_failure ippdme-garbage "127.0.0.1:$port" 1
 stop_peer
 
 # --- after the start: lamina-sim opens and homes well, then its --fault strikes ---

@@ -77,7 +77,7 @@ e2e_stop_sim() {
   sim_pid=
 }
 
-# e2e_path PATH LINK: for PATH (sim | grbl | modbus-tcp | modbus-rtu | arm) sets
+# e2e_path PATH LINK: for PATH (sim | grbl | modbus-tcp | modbus-rtu | arm | ippdme) sets
 # (after the scan's z_min, z_max and spacing are known, for paths that need them)
 #   path_base      the shipped config the scan's config is made from
 #   path_protocol  lamina-sim --protocol (empty: the in-process machine)
@@ -96,7 +96,10 @@ e2e_path() {
     # The simulated operator traces the levels laminad plans.
     arm)        path_base=$source_dir/config/sim-arm.toml; path_protocol=arm
                 path_link=(--pty "$link" --trace-levels "$z_min:$z_max:$spacing") ;;
-    *) echo "FAIL: unknown path '$path' (sim | grbl | modbus-tcp | modbus-rtu | arm)"; exit 1 ;;
+    # A CMM controller: I++ DME on loopback TCP, probing by touch (PtMeas).
+    ippdme)     path_base=$source_dir/config/ippdme.toml; path_protocol=ippdme
+                path_link=(--listen 127.0.0.1:0) ;;
+    *) echo "FAIL: unknown path '$path' (sim | grbl | modbus-tcp | modbus-rtu | arm | ippdme)"; exit 1 ;;
   esac
 }
 e2e_path_keys() {
@@ -106,6 +109,7 @@ e2e_path_keys() {
     modbus-tcp) echo "machine.modbus.host=\"${sim_endpoint%:*}\""; echo "machine.modbus.port=${sim_endpoint##*:}" ;;
     modbus-rtu) echo "machine.serial.device=\"$sim_endpoint\"" ;;
     arm)        echo "machine.serial.device=\"$sim_endpoint\"" ;;
+    ippdme)     echo "machine.ippdme.host=\"${sim_endpoint%:*}\""; echo "machine.ippdme.port=${sim_endpoint##*:}" ;;
   esac
 }
 

@@ -5,7 +5,7 @@
 # PATH sim), and the result is checked against the part lamina-sim probed:
 #
 #   e2e_scan.sh BUILD_DIR PATH PART
-#     PATH  sim | grbl | modbus-tcp | modbus-rtu | arm   (e2e_lib.sh, e2e_path)
+#     PATH  sim | grbl | modbus-tcp | modbus-rtu | arm | ippdme   (e2e_lib.sh, e2e_path)
 #     PART  sphere | torus | handle | knot1 | box  (below, part_spec)
 #
 # Checks: laminad exits 0 with no sanitizer report, lamina-sim stops cleanly;

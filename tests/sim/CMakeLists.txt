@@ -1,8 +1,10 @@
 lamina_add_test_binary(sim
   SOURCES
     arm_emulator_test.cpp
+    contour_trace_test.cpp
     fault_spec_test.cpp
     grbl_emulator_test.cpp
+    ippdme_emulator_test.cpp
     machine_test.cpp
     modbus_emulator_test.cpp
     option_values_test.cpp
