@@ -323,7 +323,7 @@ struct IppdmeDevice::Impl : std::enable_shared_from_this<Impl> {
   /// Commands a server in its error state still takes.
   static bool allowed_in_error(const std::string& command) {
     return command == "ClearAllErrors()" || command == "AbortE()" || command == "GetErrStatusE()" ||
-           command == "GetXtdErrStatus()" || command == "EndSession()";
+           command == "GetXtdErrStatus()";
   }
 
   /// One transaction: waits for the previous command's `&`, writes this one
@@ -461,6 +461,14 @@ struct IppdmeDevice::Impl : std::enable_shared_from_this<Impl> {
     // open the server answers an error, which is expected (cleared below).
     auto ended = co_await transact("EndSession()", options.reply_timeout);
     if (!ended.ok() && !ended.dme) co_return fail(*ended.failure);
+    if (ended.dme && ended.dme->code == 514) {
+      // The previous client left the server in its error state too: the
+      // EndSession was refused. Clear (transact does, need_clear) and end it.
+      ended = co_await transact("ClearAllErrors()", options.reply_timeout);
+      if (!ended.ok()) co_return fail(*ended.failure);
+      ended = co_await transact("EndSession()", options.reply_timeout);
+      if (!ended.ok() && !ended.dme) co_return fail(*ended.failure);
+    }
     auto started = co_await transact("StartSession()", options.reply_timeout);
     if (!started.ok()) co_return fail(*started.failure);
     auto v = co_await transact("GetDMEVersion()", options.reply_timeout);

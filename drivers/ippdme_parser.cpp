@@ -381,12 +381,16 @@ std::optional<PointData> parse_point(std::string_view data, std::string* why) {
       say(why, "IJK() must hold three numbers");
       return std::nullopt;
     }
-    const double n = std::sqrt((*v)[0] * (*v)[0] + (*v)[1] * (*v)[1] + (*v)[2] * (*v)[2]);
-    if (!(n > 0) || !std::isfinite(n)) {
+    // Scaled by the largest component first, so that tiny (denormal) or
+    // huge components still give a unit vector.
+    const double big = std::max({std::abs((*v)[0]), std::abs((*v)[1]), std::abs((*v)[2])});
+    if (!(big > 0) || !std::isfinite(big)) {
       say(why, "IJK() has no norm");
       return std::nullopt;
     }
-    p.normal = Vec3{(*v)[0] / n, (*v)[1] / n, (*v)[2] / n};
+    const Vec3 s{(*v)[0] / big, (*v)[1] / big, (*v)[2] / big};
+    const double n = std::sqrt(s.x * s.x + s.y * s.y + s.z * s.z);
+    p.normal = Vec3{s.x / n, s.y / n, s.z / n};
   }
   if (const Element* e = find_call(*items, "ER")) {
     auto v = numbers_of(*e);

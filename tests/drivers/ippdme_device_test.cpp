@@ -238,6 +238,24 @@ TEST(IppdmeDevice, EndsASessionAPreviousClientLeftOpen) {
   EXPECT_TRUE(homed) << homed.error().message;
 }
 
+TEST(IppdmeDevice, EndsASessionAPreviousClientLeftOpenInTheErrorState) {
+  Rig rig;
+  {
+    RawClient previous(rig.emulator().port());
+    ASSERT_TRUE(previous.ok());
+    previous.send("00001 StartSession()");
+    ASSERT_EQ(previous.read_until("00001 %").back(), "00001 %");
+    previous.send("00002 GoTo(X(10))");  // before Home(): error 0508, severity 3
+    const auto refused = previous.read_until("00002 !");
+    ASSERT_FALSE(refused.empty());
+    ASSERT_NE(refused.back().find("0508"), std::string::npos) << refused.back();
+  }  // gone without ClearAllErrors or EndSession: the server refuses EndSession with 0514
+  auto opened = rig.open();
+  ASSERT_TRUE(opened) << opened.error().message;
+  auto homed = rig.home();
+  EXPECT_TRUE(homed) << homed.error().message;
+}
+
 TEST(IppdmeDevice, AServerWithoutGetDMEVersionIsA14Server) {
   auto o = emulator_options();
   o.version = "1.4";

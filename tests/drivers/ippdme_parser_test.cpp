@@ -1,5 +1,6 @@
 #include "drivers/ippdme_parser.hpp"
 
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -95,6 +96,14 @@ TEST(IppdmeParser, ReadsAPointsFieldsByNameInAnyOrder) {
   EXPECT_NE(why.find("Z()"), std::string::npos) << why;
   EXPECT_FALSE(parse_point("X(1),Y(2),Z(3),IJK(0,0,0)", &why));
   EXPECT_NE(why.find("norm"), std::string::npos) << why;
+  // Components too small or too large to square still give a unit IJK.
+  for (const char* text : {"X(1),Y(2),Z(3),IJK(1e-160,1e-160,0)", "X(1),Y(2),Z(3),IJK(3e-320,0,4e-320)",
+                           "X(1),Y(2),Z(3),IJK(1e300,1e300,1e300)"}) {
+    auto tiny = parse_point(text);
+    ASSERT_TRUE(tiny) << text;
+    const Vec3 n = *tiny->normal;
+    EXPECT_NEAR(std::sqrt(n.x * n.x + n.y * n.y + n.z * n.z), 1.0, 1e-12) << text;
+  }
   EXPECT_FALSE(parse_point("X(1),Y(2),Z(3),IJK(0,1)"));
   EXPECT_FALSE(parse_point("X(1,2),Y(2),Z(3)"));
   EXPECT_FALSE(parse_point("X(a),Y(2),Z(3)"));
