@@ -159,6 +159,10 @@ struct IppdmeDevice::Impl : std::enable_shared_from_this<Impl> {
     double requested = 0, used = 0;
   };
   std::map<std::string, Prop> props;      ///< what was set on the server, and what it uses
+  /// The limits the server clamped a property to (warning 0504), per
+  /// property of the active tool: later requests are capped at them, so a
+  /// limit costs one round trip and one warning, not one each request.
+  std::map<std::string, std::pair<double, double>> limits;
 
   std::optional<Clock::time_point> garbage_logged;
   std::size_t garbage_unlogged = 0;
@@ -443,6 +447,7 @@ struct IppdmeDevice::Impl : std::enable_shared_from_this<Impl> {
     alarm.reset();
     awaiting_ack.reset();
     props.clear();
+    limits.clear();
     down_reason.clear();
     spawn([self, generation = link_generation]() { return self->read_loop(generation); });
     co_return Result<void>{};
@@ -547,6 +552,7 @@ struct IppdmeDevice::Impl : std::enable_shared_from_this<Impl> {
     auto changed = co_await transact("ChangeTool(" + quoted + ")", options.tool_change_timeout);
     if (!changed.ok()) co_return unexpected(changed);
     props.clear();  // the tool's Act values went back to Def
+    limits.clear();
     position_known = false;
     log->info("{}: tool {} active", where(), quoted);
     co_return Result<void>{};
@@ -556,6 +562,7 @@ struct IppdmeDevice::Impl : std::enable_shared_from_this<Impl> {
   /// the value the server uses (read back when it clamped it, warning 0504).
   Task<Result<double>> set_prop(std::string name, double value) {
     auto self = shared_from_this();
+    if (auto l = limits.find(name); l != limits.end()) value = std::clamp(value, l->second.first, l->second.second);
     if (auto it = props.find(name); it != props.end() && it->second.requested == value) co_return it->second.used;
     auto r = co_await transact("SetProp(" + name + "(" + ippdme::format_number(value) + "))", options.reply_timeout);
     if (!r.ok()) co_return unexpected(r);
@@ -565,8 +572,10 @@ struct IppdmeDevice::Impl : std::enable_shared_from_this<Impl> {
       auto read = co_await get_prop(name);
       if (!read) co_return read.error();
       used = *read;
-      log->warn("{}: SetProp({}({})) was clamped ({}): the server uses {}", where(), name, ippdme::format_number(value),
-                describe(*clamp), ippdme::format_number(used));
+      auto& limit = limits.try_emplace(name, -HUGE_VAL, HUGE_VAL).first->second;
+      (used < value ? limit.second : limit.first) = used;
+      log->warn("{}: SetProp({}({})) was clamped ({}): the server uses {}; later requests are capped at it", where(), name,
+                ippdme::format_number(value), describe(*clamp), ippdme::format_number(used));
     }
     props[name] = Prop{value, used};
     co_return used;

@@ -379,10 +379,15 @@ TEST(IppdmeDevice, AClampedPropertyIsLoggedWithTheValueUsed) {
   EXPECT_NE(log.find("SetProp(Tool.PtMeasPar.Speed(50)) was clamped"), std::string::npos) << log;
   EXPECT_NE(log.find("the server uses 25"), std::string::npos) << log;
   EXPECT_NE(log.find("0504"), std::string::npos) << log;
-  // Once per value: probing at that feed again does not log it again.
+  // Probing at that feed again does not log it again.
   const double truth = test::k_sphere_radius_mm + test::k_stylus_radius_mm;
   ASSERT_TRUE(rig.probe_from(along({1, 0, 0}, truth + 5), along({1, 0, 0}, truth - 5), 3000));
   ASSERT_TRUE(rig.probe_from(along({0, 1, 0}, truth + 5), along({0, 1, 0}, truth - 5), 3000));
+  // Once per limit: other values beyond it are capped at it without asking
+  // (as the daemon's long probe lines ask for a Search past the server's Max).
+  ASSERT_TRUE(rig.probe_from(along({-1, 0, 0}, truth + 5), along({-1, 0, 0}, truth - 5), 6000));
+  ASSERT_TRUE(rig.probe_from(along({0, -1, 0}, truth + 5), along({0, -1, 0}, truth - 5), 300));
+  ASSERT_TRUE(rig.probe_from(along({0, 0, 1}, truth + 5), along({0, 0, 1}, truth - 5), 4500));
   const std::string after = rig.log().str();
   std::size_t count = 0;
   for (auto at = after.find("was clamped"); at != std::string::npos; at = after.find("was clamped", at + 1)) ++count;
