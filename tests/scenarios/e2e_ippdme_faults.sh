@@ -74,9 +74,9 @@ make_config() {
     "sim.object=\"$object\"" "$@" || { fail "$name: cannot make the config"; return 1; }
 }
 
-start_sim() {  # start_sim FAULT: lamina-sim serving the cylinder, with FAULT ("" for none)
+start_sim() {  # start_sim FAULT [SEED]: lamina-sim serving the cylinder, with FAULT ("" for none)
   e2e_start_sim --object "$object" --place "$place" --protocol ippdme --listen 127.0.0.1:0 --stylus-radius 1 \
-    --seed 5 --time-scale 2000 ${1:+--fault "$1"} --log-level warn
+    --seed "${2:-5}" --time-scale 2000 ${1:+--fault "$1"} --log-level warn
 }
 
 # expect_fault NAME WORD...: laminad --once on $work/NAME.toml faults, and
@@ -135,7 +135,11 @@ check_finished link-dropped "$work/out-link-dropped/mesh.ply" "$before"
 e2e_stop_sim
 
 # --- garbage mid-scan; a restart on a healthy server resumes ---
-start_sim "corrupt=0.00004" || exit 1
+# corrupt= damages bytes at random (seeded): a level sends about 4,000
+# corruptible bytes, so at 4e-5 about one seed in seven strikes before the
+# first level closes, which leaves nothing journaled to check (seed 5 did).
+# Seed 7 strikes mid-scan; any other seed that does is as good.
+start_sim "corrupt=0.00004" 7 || exit 1
 make_config garbage && expect_fault garbage "garbage from the server"
 before=$(closed_hits "$work/state-garbage")
 e2e_stop_sim
