@@ -716,13 +716,14 @@ struct IppdmeDevice::Impl : std::enable_shared_from_this<Impl> {
       co_return target;
     }
     position_known = false;
-    if (r.dme && (r.dme->code == 1001 || r.dme->code == 2504)) co_return co_await back_off(start, target, *r.dme);
+    if (r.dme && (r.dme->code == 1001 || r.dme->code == 2504))
+      co_return co_await back_off("GoTo" + point_text(target), start, *r.dme);
     co_return unexpected(r);
   }
 
   /// An unexpected hit on GoTo: the motion stopped; back off the way it came
   /// and report where.
-  Task<Result<Vec3>> back_off(Vec3 start, Vec3 target, ippdme::ErrorReport hit) {
+  Task<Result<Vec3>> back_off(std::string what, Vec3 start, ippdme::ErrorReport hit) {
     auto self = shared_from_this();
     auto at = co_await read_position();  // clears the error first (transact)
     if (!at) co_return at.error();
@@ -738,8 +739,7 @@ struct IppdmeDevice::Impl : std::enable_shared_from_this<Impl> {
       position_known = true;
       backed = "backed off to " + point_text(to);
     }
-    const std::string text = "GoTo" + point_text(target) + " met the part at " + point_text(contact) + " (" +
-                             describe(hit) + "); " + backed;
+    const std::string text = what + " met the part at " + point_text(contact) + " (" + describe(hit) + "); " + backed;
     log->warn("{}: {}", where(), text);
     co_return error(DeviceError::probe_in_contact, text);
   }
@@ -758,6 +758,28 @@ struct IppdmeDevice::Impl : std::enable_shared_from_this<Impl> {
     return add(p.centre, mul(options.stylus_radius_mm - *p.radius, n));
   }
 
+  /// The last stretch of a probe move, shorter than a PtMeas can search: a
+  /// GoTo at the probing speed; the part met on the way stops it (error
+  /// 1001), and the stylus backs off: probe_in_contact, with no point, since
+  /// a GoTo latches none.
+  Task<Result<ProbeOutcome>> short_probe(Vec3 from, Vec3 target, double speed_mm_per_s) {
+    auto self = shared_from_this();
+    auto used = co_await set_prop("Tool.GoToPar.Speed", speed_mm_per_s);
+    if (!used) co_return used.error();
+    auto r = co_await transact("GoTo(" + xyz(target) + ")", motion_timeout(norm(sub(target, from)), *used));
+    if (r.ok()) {
+      position = target;
+      position_known = true;
+      co_return ProbeOutcome{false, target};
+    }
+    position_known = false;
+    if (r.dme && (r.dme->code == 1001 || r.dme->code == 2504)) {
+      auto b = co_await back_off("a short probe move to " + point_text(target), from, *r.dme);
+      co_return b.error();
+    }
+    co_return unexpected(r);
+  }
+
   Task<Result<ProbeOutcome>> do_probe(Vec3 target, double feed) {
     auto self = shared_from_this();
     if (auto inside = options.envelope.check(target); !inside) co_return inside.error();
@@ -772,6 +794,10 @@ struct IppdmeDevice::Impl : std::enable_shared_from_this<Impl> {
     auto speed = co_await set_prop("Tool.PtMeasPar.Speed", feed / 60.0);
     if (!speed) co_return speed.error();
     constexpr double k_min_search = 0.05;
+    auto lower_limit = [&](const char* name, double fallback) {
+      const auto l = limits.find(name);
+      return l == limits.end() ? fallback : std::max(fallback, l->second.first);
+    };
     for (int chunk = 0; chunk < 10000; ++chunk) {
       if (stop != stop_generation) co_return stopped();
       const Vec3 s = position;
@@ -780,21 +806,25 @@ struct IppdmeDevice::Impl : std::enable_shared_from_this<Impl> {
       const double r = effective_radius.value_or(options.stylus_radius_mm);
       // Approach + r + Search = the length to probe, so that the approach
       // point is where the stylus stands and the end of search the target.
-      double approach = std::clamp(remaining - r - k_min_search, 0.0, options.approach_mm);
-      double search = std::max(remaining - r - approach, k_min_search);
+      // Shorter than a PtMeas can search (r + the server's least Search):
+      // the PtMeas would first back away from the stylus, into what may be
+      // the part behind it, so the rest is a GoTo at the probing speed.
+      const double min_approach = lower_limit("Tool.PtMeasPar.Approach", 0.0);
+      const double min_search = lower_limit("Tool.PtMeasPar.Search", k_min_search);
+      if (remaining < r + min_approach + min_search + 1e-6) co_return co_await short_probe(s, target, *speed);
+      double approach = std::clamp(remaining - r - min_search, min_approach, std::max(min_approach, options.approach_mm));
+      double search = remaining - r - approach;
       auto a = co_await set_prop("Tool.PtMeasPar.Approach", approach);
       if (!a) co_return a.error();
       auto q = co_await set_prop("Tool.PtMeasPar.Search", search);
       if (!q) co_return q.error();
       approach = *a;
       search = *q;
-      // The nominal point, approach + r ahead of the stylus; pulled back when
-      // the server's Search reaches past the target (a clamp from below), so
-      // that the search still ends there (the approach then backs away).
-      Vec3 nominal = add(s, mul(approach + r, u));
-      if (approach + r + search > remaining + 1e-6) nominal = add(target, mul(search, n));
+      // A lower limit just learned (a clamp from below): plan again with it.
+      if (approach + r + search > remaining + 1e-6) continue;
+      const Vec3 nominal = add(s, mul(approach + r, u));
       const Vec3 end = add(nominal, mul(search, u));
-      const Vec3 approach_point = add(nominal, mul(approach + r, n));
+      const Vec3 approach_point = s;
       if (auto inside = options.envelope.check(approach_point); !inside) co_return inside.error();
       if (stop != stop_generation) co_return stopped();
       const double length = norm(sub(end, approach_point)) + norm(sub(approach_point, s));
@@ -820,8 +850,10 @@ struct IppdmeDevice::Impl : std::enable_shared_from_this<Impl> {
       position_known = false;
       if (!m.dme || m.dme->code != 1006) {
         if (m.dme && (m.dme->code == 1001 || m.dme->code == 2504)) {
-          // Contact before the search began: the stylus stands in contact.
-          co_return error(DeviceError::probe_in_contact, "PtMeas from " + point_text(s) + ": " + describe(*m.dme));
+          // Contact outside the search (on the way to the approach point):
+          // the machine stopped in contact; back off the way it came.
+          auto b = co_await back_off("PtMeas from " + point_text(s), s, *m.dme);
+          co_return b.error();
         }
         co_return unexpected(m);
       }

@@ -40,7 +40,12 @@
 // X + (Approach + r) * IJK is where the stylus stands and the end of search
 // X - Search * IJK is the target, with IJK pointing back toward the stylus.
 // A move longer than the server's Search allows (a value it clamps) is
-// probed in several PtMeas, each from where the last one ended. The result
+// probed in several PtMeas, each from where the last one ended; a stretch
+// shorter than a PtMeas can search (r plus the server's least Search) is a
+// GoTo at the probing speed, since a PtMeas would first back away from the
+// stylus, into what may be the part. A contact outside a search (on a GoTo,
+// or on a PtMeas's way to its approach point) stops the machine in contact:
+// the driver backs off the way it came before it reports it. The result
 // is the ball centre the server reports; when it reports an effective ball
 // radius ER that is not the configured stylus radius, the centre is moved
 // along the reported IJK by their difference, so that the daemon's stylus

@@ -331,6 +331,38 @@ TEST(IppdmeDevice, AnUnexpectedHitOnGoToStopsBacksOffAndSaysWhere) {
   EXPECT_TRUE(away) << away.error().message;
 }
 
+TEST(IppdmeDevice, AProbeShorterThanAPtMeasCanSearchNeverBacksIntoThePart) {
+  // A PtMeas searches at least r + the server's least Search (1.1 mm here)
+  // from its approach point; a shorter probe move (the daemon's guarded
+  // legs make them) must not start by backing away from the stylus. Once
+  // such a back-away met the part and left the stylus stuck in contact:
+  // every later PtMeas failed with 1001 (the handle scan stopped at z = 37.7).
+  Rig rig;
+  rig.ready();
+  const double truth = test::k_sphere_radius_mm + test::k_stylus_radius_mm;
+  for (const Vec3 d : {Vec3{1, 0, 0}, direction(55, 100), direction(20, 230)}) {
+    // In free air it ends at its target, a miss.
+    auto free = rig.probe_from(along(d, truth + 3), along(d, truth + 2.4));
+    ASSERT_TRUE(free) << free.error().message;
+    EXPECT_FALSE(free->touched);
+    EXPECT_LT(distance(free->position, along(d, truth + 2.4)), 1e-6);
+    // 0.4 mm off the surface, 0.8 mm toward it: the part stops it, the stylus
+    // backs off, and says where.
+    auto met = rig.probe_from(along(d, truth + 0.4), along(d, truth - 0.4));
+    ASSERT_FALSE(met);
+    EXPECT_EQ(met.error().code, DeviceError::probe_in_contact);
+    EXPECT_NE(met.error().message.find("backed off"), std::string::npos) << met.error().message;
+    auto s = rig.status();
+    ASSERT_TRUE(s);
+    EXPECT_GT(distance(s->position, test::k_sphere_centre), truth + 0.1);
+    // Not stuck: a regular probe from there measures the sphere.
+    auto hit = rig.probe(along(d, truth - 5));
+    ASSERT_TRUE(hit) << hit.error().message;
+    EXPECT_TRUE(hit->touched);
+    EXPECT_NEAR(distance(hit->position, test::k_sphere_centre), truth, 2 * sim::k_primitive_tolerance_mm + 1e-6);
+  }
+}
+
 TEST(IppdmeDevice, ATargetOutsideTheMachineIsRefusedWith1008) {
   // The driver's envelope is wider than the machine's: the server refuses.
   Rig rig(emulator_options(), test::IppdmeEmulatorThread::default_machine(),
