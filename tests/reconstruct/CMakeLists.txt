@@ -20,6 +20,10 @@ lamina_add_test_binary(reconstruct
     skin_test.cpp
     degenerate_test.cpp
     report_json_test.cpp
+    nominal_test.cpp
+    inspect_test.cpp
+    inspection_output_test.cpp
+    inspector_test.cpp
   # lamina::cgal for mesh_check_oracle_test.cpp: CGAL's exact predicates
   # are the oracle of the floating-point filters in mesh_check.cpp.
   DEPS lamina_reconstruct nlohmann_json::nlohmann_json lamina::cgal
@@ -30,3 +34,12 @@ lamina_add_test_binary(reconstruct
   # (drivers, sim, protocol, daemon) keeps the check.
   ASAN_APPEND detect_stack_use_after_return=0
 )
+
+# The inspection against the simulated machine's touches: its own binary, so
+# that lamina_sim's flags stay out of the geometry tests' compile lines.
+lamina_add_test_binary(inspect
+  SOURCES inspect_sim_test.cpp
+  DEPS lamina_reconstruct lamina_sim
+  ASAN_APPEND detect_stack_use_after_return=0  # synchronous, as above
+)
+
