@@ -36,7 +36,7 @@ private:
   bool beyond_machine_;
 };
 
-enum class DriverKind { sim, grbl, modbus, arm };
+enum class DriverKind { sim, grbl, modbus, arm, ippdme };
 enum class ModbusTransport { tcp, rtu };
 enum class ScanStrategy { contour_follow, radial, trace };
 const char* to_string(DriverKind d) noexcept;
@@ -97,6 +97,15 @@ struct ModbusConfig {
   ModbusRegisterMap registers;
 };
 
+/// [machine.ippdme]: a CMM controller that speaks I++ DME (DESIGN.md section 4.8).
+struct IppdmeConfig {
+  std::string host = "127.0.0.1";
+  std::uint16_t port = 1294;
+  std::string tool;                     ///< FindTool/ChangeTool by this name; "" keeps the active tool
+  double connect_timeout_s = 5;         ///< to connect and for each command that does not move
+  double reply_timeout_s = 5;           ///< a command's '&' and '%' (motions: plus their own time)
+};
+
 struct MachineConfig {
   drivers::MachineKind kind = drivers::MachineKind::table;
   DriverKind driver = DriverKind::sim;
@@ -107,6 +116,7 @@ struct MachineConfig {
   bool home_on_start = true;            ///< home before the first level of a scan
   SerialConfig serial;
   ModbusConfig modbus;
+  IppdmeConfig ippdme;
 };
 
 struct ProbeConfig {
