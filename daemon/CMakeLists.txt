@@ -17,10 +17,15 @@ lamina_add_library(lamina_daemon
     scan_session.cpp
     table_walk.cpp
     scan_settings.cpp
+    search_map.cpp
+    survey.cpp
     trace_stream.cpp
     service.cpp
     plane_frame.cpp
+    contour_trace.cpp
+    level_walk.cpp
     planner.cpp
+    probing_stats.cpp
     stylus_compensation.cpp
     stylus_motion.cpp
   DEPS

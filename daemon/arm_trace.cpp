@@ -47,7 +47,9 @@ bool ScanSession::take_trace(Run& run, Level& level, const Trace& trace, double 
     return false;
   }
   for (const auto& record : records) level.hits.push_back(std::get<journal::Hit>(record));
-  for (std::size_t i = 0; i < trace.points.size(); ++i) parts_.record->count_probe(true);
+  // A take-point press is the arm's touch (and its probe move).
+  run.probing.touches += trace.points.size();
+  run.probing.probe_moves += trace.points.size();
   if (!trace.points.empty()) {
     const auto& last = trace.points.back();  // where the operator's stylus was last
     parts_.record->set_stylus({last.x, last.y, last.z});

@@ -450,6 +450,9 @@ void read_scan(Table& t, Config& config) {
   s.gap_factor = in_range(t, "gap_factor", s.gap_factor, 1.1, 100);
   s.outlier_distance = non_negative(t, "outlier_distance", s.outlier_distance);
   s.curvature_spacing = t.boolean("curvature_spacing", s.curvature_spacing);
+  s.min_feature = positive(t, "min_feature", s.min_feature);
+  if (s.min_feature > region_size)
+    t.fail("min_feature", "is larger than the search region (" + format_number(region_size) + " mm)");
 
   // Moves between contours run at clearance_z: on a vertical sweep it must
   // clear the top level.

@@ -124,7 +124,8 @@ struct ScanConfig {
   int max_refine_depth = 3;
   double gap_factor = 3.0;              ///< a gap longer than gap_factor * point_spacing splits a contour
   double outlier_distance = 0;          ///< mm off the line of its neighbours = spike; 0 = 1.5 * point_spacing
-  bool curvature_spacing = false;       ///< shorten steps where the contour bends
+  bool curvature_spacing = false;       ///< step along a contour by its curvature: shorter where it bends, longer where straight
+  double min_feature = 6.0;             ///< mm: every section piece at least this wide in the region is found on its level
 };
 
 struct SimConfig {

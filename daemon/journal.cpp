@@ -58,6 +58,10 @@ std::size_t payload_size(const Refinement& r) { return 4 + 8 + 3 * 4 + str_size(
 std::size_t payload_size(const Fault& r) { return 4 + str_size(r.reason); }
 std::size_t payload_size(const Resume&) { return 4; }
 std::size_t payload_size(const ScanEnd& r) { return 1 + str_size(r.detail); }
+/// Probing: a count, then that many f64 fields in k_probing_fields order
+/// (a reader takes the fields it knows and skips the others).
+constexpr std::uint32_t k_probing_fields = 7 + k_motion_kinds + 2;
+std::size_t payload_size(const Probing&) { return 4 + 8 * k_probing_fields; }
 
 /// Reads a payload; any overrun sets failed() and yields zeros.
 class Reader {
@@ -117,6 +121,18 @@ void encode_payload(Writer& w, const Refinement& r) {
 void encode_payload(Writer& w, const Fault& r) { w.u32(static_cast<std::uint32_t>(r.code)), w.str(r.reason); }
 void encode_payload(Writer& w, const Resume& r) { w.u32(r.level); }
 void encode_payload(Writer& w, const ScanEnd& r) { w.u8(static_cast<std::uint8_t>(r.outcome)), w.str(r.detail); }
+/// The fields of a Probing record in their journal order.
+template <class Stats, class Visit>
+void probing_fields(Stats& s, Visit visit) {
+  visit(s.elapsed_s), visit(s.probe_moves), visit(s.touches), visit(s.misses), visit(s.refused_moves),
+      visit(s.guarded_stops), visit(s.short_approaches);
+  for (auto& seconds : s.by_kind_s) visit(seconds);
+  visit(s.approach_saved_s), visit(s.degenerate_skipped);
+}
+void encode_payload(Writer& w, const Probing& r) {
+  w.u32(k_probing_fields);
+  probing_fields(r.stats, [&](const auto& v) { w.f64(static_cast<double>(v)); });
+}
 
 bool decode_payload(std::uint8_t type, Reader& in, Record& out) {
   switch (type) {
@@ -172,6 +188,24 @@ bool decode_payload(std::uint8_t type, Reader& in, Record& out) {
       r.outcome = static_cast<ScanEnd::Outcome>(outcome);
       r.detail = in.str();
       out = std::move(r);
+      break;
+    }
+    case 9: {
+      Probing r;
+      const std::uint32_t n = in.u32();
+      if (in.failed() || n > (k_max_length / 8)) return false;
+      std::uint32_t read = 0;
+      probing_fields(r.stats, [&](auto& v) {
+        if (read++ >= n) return;
+        const double x = in.f64();
+        if constexpr (std::is_same_v<std::remove_reference_t<decltype(v)>, double>) {
+          v = x;
+        } else {
+          v = x >= 0 && x < 1.8e19 ? static_cast<std::uint64_t>(x) : 0;
+        }
+      });
+      for (; read < n && !in.failed(); ++read) (void)in.f64();
+      out = r;
       break;
     }
     default: return false;

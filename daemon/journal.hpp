@@ -39,6 +39,7 @@
 
 #include <spdlog/logger.h>
 
+#include "daemon/probing_stats.hpp"
 #include "drivers/device.hpp"
 #include "drivers/result.hpp"
 
@@ -97,7 +98,15 @@ struct ScanEnd {
   friend bool operator==(const ScanEnd&, const ScanEnd&) = default;
 };
 
-using Record = std::variant<ScanStart, LevelStart, Hit, LevelEnd, Refinement, Fault, Resume, ScanEnd>;
+/// The scan's probing totals so far (all its processes): at each level end,
+/// a fault and a shutdown, so a resumed scan's report adds up. The newest
+/// one counts; what a process spent after it and before a kill -9 is lost.
+struct Probing {
+  ProbingStats stats;
+  friend bool operator==(const Probing&, const Probing&) = default;
+};
+
+using Record = std::variant<ScanStart, LevelStart, Hit, LevelEnd, Refinement, Fault, Resume, ScanEnd, Probing>;
 
 inline constexpr char k_magic[8] = {'L', 'A', 'M', 'J', 'R', 'N', 'L', '1'};
 inline constexpr std::size_t k_header_bytes = 8;      ///< length + crc

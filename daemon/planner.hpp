@@ -4,25 +4,17 @@
 //  - LevelPlan: levels from a range and a spacing (or a count) along the sweep
 //    normal, refinement levels inserted midway up to a depth, and the check
 //    that refuses a plan reaching outside the work envelope.
-//  - ContourFollower (tables): a pure state machine. next() proposes a probe
-//    move, report() takes its outcome. It seeds touches from outside the
-//    part's footprint (the search region's border), then steps along each
-//    contour by point_spacing, approaching along the in-plane normal predicted
-//    from the last hits, until the contour closes. Contours the border cannot
-//    reach (a hole open from above) are seeded from the level below, and
-//    from above: a guarded descent at the centroid of each closed contour,
-//    then a probe out toward it. It
-//    stays at the level's height while on a contour (the approach leg of
-//    each probe is guarded, so a concave corner blocks instead of colliding),
-//    leaves a contour back along its seed line, and rises to clearance only
-//    where that line started.
+//  - The table walks (daemon/level_walk.hpp, daemon/survey.hpp) speak the
+//    Step protocol below: a walk proposes a step (legs of travel, guarded
+//    unless known free, then a measuring probe), the session runs it and
+//    reports what it gave.
 //  - RadialSweep (tables, star-shaped parts): rays from the region's border
 //    toward a centre, the first crossing of each ray.
 //  - TraceCoverage (arms): ask for a level, check the traced hits' coverage,
 //    ask again where it is thin.
 //
 // Every move a strategy proposes lies inside the envelope: probe segments are
-// clipped to it, and a move that cannot be is skipped (counted), never sent.
+// clipped to it, and a move that cannot be is skipped, never sent.
 
 #include <cstdint>
 #include <optional>
@@ -72,24 +64,58 @@ private:
   std::uint32_t next_id_ = 0;
 };
 
-/// One probe move: travel through `travel` (in order), then probe from the
-/// last waypoint toward `target`, stopping on touch. The last travel leg
-/// (into the probe start, near the part) must be made as a guarded move
-/// (stop on touch, e.g. G38.3): a touch there is reported as `blocked`, so a
-/// start that turns out to be in or behind material never becomes a crash.
-struct ProbeMove {
-  std::vector<Vec3> travel;     ///< machine mm; the first ones lift to clearance when changing contour
-  Vec3 target;                  ///< machine mm
-  Point2 direction;             ///< in-plane unit direction of the probe
+/// One leg of travel in a walk's step.
+struct Leg {
+  enum class Kind : std::uint8_t {
+    /// A probe move at the travel feed that stops on contact (the probe
+    /// watches it): for a path nothing says is free.
+    guarded,
+    /// A plain move, for a path the walk knows is free (back along a line
+    /// the stylus swept, down a column it came up).
+    plain,
+    /// Up to clearance height by whatever way is free: straight up, guarded,
+    /// else back along the stylus's trail until up is free (`to` is ignored).
+    escape,
+  };
+  Vec3 to;                      ///< machine mm
+  Kind kind = Kind::guarded;
+  /// Guarded: after a contact, the stylus goes back along the leg this far
+  /// (mm, at most to the leg's start; 0: to the start).
+  double backoff = 0;
 };
 
-/// What a probe move gave.
-struct ProbeReport {
-  enum class Kind { touched, missed, blocked };  ///< blocked: the start was in contact / in material
-  Kind kind = Kind::missed;
-  Vec3 position;                ///< ball centre at touch, or at the contact that blocked the move
-  bool contact = false;         ///< blocked: `position` is where a guarded leg met the part
+/// One step of a walk: travel, then (when `probe` is set) a measuring probe
+/// move at the touch feed from where the travel ends toward `probe`.
+struct Step {
+  std::vector<Leg> travel;
+  std::optional<Vec3> probe;
+  Point2 direction;             ///< in-plane unit direction of the probe (toward the material)
+  /// The distance from the probe's start to where the walk predicts the
+  /// surface, mm; the floor counts probe.approach for each touch, so what a
+  /// shorter one saves is measured (0: no prediction).
+  double approach = 0;
+  /// What the step is for, for the report's account of machine time per
+  /// level ("follow", "seek", "search", "holes", "survey", "radial").
+  const char* purpose = "";
 };
+
+/// What a step gave.
+struct StepReport {
+  enum class Kind {
+    done,     ///< every leg ran (a step without a probe)
+    blocked,  ///< a guarded leg met the part at `contact` and backed off
+    touched,  ///< the probe touched at `contact` (ball centre); the stylus backed off
+    missed,   ///< the probe reached its target without touching
+    refused,  ///< the machine refused a leg or the probe (counted; never on a good scan)
+  };
+  Kind kind = Kind::done;
+  std::size_t leg = 0;          ///< blocked, refused: the leg (travel.size() for the probe)
+  Vec3 contact;
+  Vec3 at;                      ///< where the stylus stands now, free
+};
+
+/// Clips the segment a->b to the envelope (b moves); false when a is outside.
+bool clip_to_envelope(const drivers::Envelope& envelope, const Vec3& a, Vec3& b);
 
 /// The geometry and machine limits every strategy works with.
 struct WalkOptions {
@@ -100,92 +126,21 @@ struct WalkOptions {
   double point_spacing = 2;
   double approach = 5, search = 5, retract = 2;
   double stylus_radius = 1;
+  double min_feature = 6;       ///< section pieces this wide are found wherever they are in the region
+  double level_spacing = 2;     ///< planned distance between levels, mm (the survey's height pitch follows it)
   bool curvature_spacing = false;
-  int seed_lines = 5;           ///< probe lines per side of the region when seeking contours
   static WalkOptions from(const Config& config, const PlaneFrame& frame);
 };
 
-/// Contour-follow on one level (see the file comment).
-class ContourFollower {
-public:
-  /// `seeds`: contours of the level below (plane coordinates, ball centres),
-  /// tried from inside when the border does not reach them.
-  ContourFollower(double z, WalkOptions options, std::vector<std::vector<Point2>> seeds = {});
-
-  /// The next move, or nullopt when the level is done.
-  std::optional<ProbeMove> next();
-  bool report(const ProbeReport& outcome);  ///< true: the touch is a hit of the level
-
-  /// Hits per contour, in probing order (plane coordinates and machine points).
-  const std::vector<std::vector<LevelHit>>& contours() const noexcept { return contours_; }
-  std::vector<LevelHit> hits() const;
-  /// Once next() has said the level is done: the moves that take the stylus
-  /// out the way it came in (see exit_), ending at clearance; empty when it
-  /// already stands where rising is free (the border, after a seed line).
-  std::vector<Vec3> leave_path() const;
-  std::size_t probes() const noexcept { return probes_; }
-  std::size_t skipped_moves() const noexcept { return skipped_; }  ///< moves that would leave the envelope
-  std::size_t open_contours() const noexcept { return open_contours_; }  ///< given up before closing
-
-private:
-  enum class Phase { seek, follow, done };
-  struct Seed {
-    Point2 start, end;          ///< probe line in plane coordinates
-    bool from_inside;           ///< seeded from the level below: descend at `start`
-    int line = -1;              ///< the seed line it runs along (lines_), or none
-  };
-  /// A seed line across the region, probed from both ends, and the spans of
-  /// it that probes have shown free (parameters along a -> b, mm).
-  struct Line {
-    Point2 a, b;
-    std::vector<std::pair<double, double>> known;  ///< probed free, or tried
-  };
-  std::optional<ProbeMove> make_move(Point2 start, Point2 target, bool lift);
-  bool near_known_contour(const Point2& p) const;
-  void begin_contour(const Point2& hit, const Vec3& position, const Point2& direction);
-  void close_contour(bool closed);
-  void seed_from_above(const std::vector<Point2>& contour);
-  bool seed_hidden_gaps();
-  void plan_follow_probe();
-
-  double z_;
-  WalkOptions o_;
-  std::vector<Seed> seeds_;
-  std::vector<Line> lines_;
-  int gap_rounds_ = 0;
-  std::size_t next_seed_ = 0;
-  Phase phase_ = Phase::seek;
-  std::vector<std::vector<LevelHit>> contours_;
-  std::vector<Point2> current_;  ///< plane points of the contour being followed
-  Point2 normal_{};              ///< predicted outward normal (out of material)
-  double step_ = 0;
-  /// How far out from the predicted contour the probe starts: the
-  /// configured approach, narrowed in a slot whose far wall is nearer.
-  double approach_ = 0;
-  Point2 pending_predicted_{}, pending_outward_{};
-  double travelled_ = 0;
-  int misses_ = 0, blocks_ = 0;
-  double turn_ = 0;              ///< current extra rotation of the step direction, radians
-  std::optional<ProbeMove> pending_;
-  Point2 pending_start_{}, pending_dir_{};
-  std::size_t probes_ = 0, skipped_ = 0, open_contours_ = 0;
-  std::size_t max_hits_ = 0;
-  /// The way out after a contour: back to its seed touch and along the seed
-  /// line (known free: that probe met nothing before the touch) to where it
-  /// started, the region's border or, for a contour seeded from the level
-  /// below, the point the stylus came down to. The stylus rises to
-  /// clearance only there, never beside the part, where it could be under
-  /// an overhang.
-  std::vector<Point2> exit_;
-};
-
 /// Radial sweep on one level: rays from the border of the region toward its
-/// centre (or `centre`), one hit per ray.
+/// centre (or `centre`), one hit per ray. Every move between rays is
+/// guarded; each ray starts from the border, where the part is not.
 class RadialSweep {
 public:
-  RadialSweep(double z, WalkOptions options, std::optional<Point2> centre = std::nullopt);
-  std::optional<ProbeMove> next();
-  bool report(const ProbeReport& outcome);  ///< true: the touch is a hit of the level
+  /// `at`: where the stylus stands when the level begins.
+  RadialSweep(double z, WalkOptions options, Vec3 at, std::optional<Point2> centre = std::nullopt);
+  std::optional<Step> next();
+  bool report(const StepReport& outcome);  ///< true: the touch is a hit of the level
   const std::vector<LevelHit>& hits() const noexcept { return hits_; }
 
 private:
@@ -194,6 +149,8 @@ private:
   Point2 centre_;
   double radius_;
   std::size_t rays_, next_ray_ = 0;
+  Vec3 at_;
+  Vec3 last_start_;             ///< where the last ray began, on the border
   Point2 last_dir_{};
   std::vector<LevelHit> hits_;
 };

@@ -1,9 +1,11 @@
 #include "daemon/scan_parts.hpp"
 
+#include <cmath>
 #include <utility>
 
 #include "daemon/level_assembly.hpp"
 #include "daemon/stylus_compensation.hpp"
+#include "reconstruct/polygon_util.hpp"
 
 namespace lamina::daemon {
 
@@ -14,49 +16,49 @@ template <class Strategy>
 class PlannerWalker final : public LevelWalker {
 public:
   explicit PlannerWalker(Strategy strategy) : strategy_(std::move(strategy)) {}
-  std::optional<ProbeMove> next() override { return strategy_.next(); }
-  std::vector<drivers::Vec3> leave() override {
-    if constexpr (requires { strategy_.leave_path(); }) return strategy_.leave_path();
-    else return {};
+  std::optional<Step> next() override { return strategy_.next(); }
+  bool report(const StepReport& outcome) override { return strategy_.report(outcome); }
+  nlohmann::json search_report() const override {
+    if constexpr (requires { strategy_.search_report(); }) return strategy_.search_report();
+    else return nullptr;
   }
-  bool report(const ProbeReport& outcome) override { return strategy_.report(outcome); }
 
 private:
   Strategy strategy_;
 };
 
-/// The hits of the level below as seed contours (plane coordinates, ball
-/// centres), for contours the border of the region cannot reach.
-std::vector<std::vector<Point2>> seeds_from(const std::vector<drivers::Vec3>& below, const PlaneFrame& frame,
-                                            const Config& config) {
-  if (below.size() < 3) return {};
-  std::vector<LevelHit> hits;
-  for (const auto& p : below) hits.push_back({p, {0, 0, 0}});
-  const auto level = assemble_level(hits, frame.level_of(below.front()), frame, assembly_options(config));
-  // Only holes (contours inside an odd number of others) need seeds: the
-  // border of the region reaches every outer wall.
-  auto inside = [](const Point2& p, const std::vector<Point2>& polygon) {
-    bool in = false;
-    for (std::size_t i = 0, j = polygon.size() - 1; i < polygon.size(); j = i++) {
-      const auto& a = polygon[i];
-      const auto& b = polygon[j];
-      if ((a.y > p.y) != (b.y > p.y) && p.x < (b.x - a.x) * (p.y - a.y) / (b.y - a.y) + a.x) in = !in;
-    }
-    return in;
-  };
-  std::vector<std::vector<Point2>> seeds;
+}  // namespace
+
+LevelPrediction level_prediction(const std::vector<journal::Hit>& hits, double z, const Config& config) {
+  LevelPrediction prediction;
+  prediction.z = z;
+  const PlaneFrame frame = make_plane_frame(config.scan.normal).value_or(PlaneFrame{});
+  if (!hits.empty()) prediction.last_hit = frame.to_plane(hits.back().position);
+  if (hits.size() < 3) return prediction;
+  std::vector<LevelHit> level_hits;
+  level_hits.reserve(hits.size());
+  for (const auto& h : hits) level_hits.push_back({h.position, h.direction});
+  const auto level = assemble_level(level_hits, z, frame, assembly_options(config));
   for (std::size_t i = 0; i < level.contours.size(); ++i) {
     const auto& contour = level.contours[i].points;
-    if (contour.empty()) continue;
-    int depth = 0;
+    if (contour.size() < 3) continue;
+    int depth = 0;  // contours around it: odd, a hole
     for (std::size_t j = 0; j < level.contours.size(); ++j)
-      if (j != i && level.contours[j].points.size() >= 3 && inside(contour.front(), level.contours[j].points)) ++depth;
-    if (depth % 2 == 1) seeds.push_back(contour);
+      if (j != i && level.contours[j].points.size() >= 3 &&
+          reconstruct::point_in_polygon(contour.front(), level.contours[j].points))
+        ++depth;
+    prediction.contours.push_back({contour, depth % 2 == 1});
   }
-  return seeds;
+  return prediction;
 }
 
-}  // namespace
+SearchMap make_search_map(const Config& config) {
+  const double r = config.probe.stylus_radius;
+  // A hole min_feature wide lets the ball centre down a disc min_feature - 2r
+  // across: a square lattice of that over root 2 puts a point in it.
+  const double cell = std::max(r, (config.scan.min_feature - 2 * r) / std::sqrt(2.0));
+  return SearchMap(cell);
+}
 
 AssemblyOptions assembly_options(const Config& config) {
   return {config.scan.point_spacing, config.scan.gap_factor, config.scan.outlier_distance, 3, true};
@@ -65,10 +67,10 @@ AssemblyOptions assembly_options(const Config& config) {
 WalkerFactory make_walker_factory(const Config& config) {
   const PlaneFrame frame = make_plane_frame(config.scan.normal).value_or(PlaneFrame{});
   const WalkOptions options = WalkOptions::from(config, frame);
-  return [config, frame, options](double z, const std::vector<drivers::Vec3>& below) -> std::unique_ptr<LevelWalker> {
+  return [config, options](const WalkContext& context) -> std::unique_ptr<LevelWalker> {
     if (config.scan.strategy == ScanStrategy::radial)
-      return std::make_unique<PlannerWalker<RadialSweep>>(RadialSweep(z, options));
-    return std::make_unique<PlannerWalker<ContourFollower>>(ContourFollower(z, options, seeds_from(below, frame, config)));
+      return std::make_unique<PlannerWalker<RadialSweep>>(RadialSweep(context.z, options, context.at));
+    return std::make_unique<PlannerWalker<LevelWalk>>(LevelWalk(options, context));
   };
 }
 

@@ -69,7 +69,10 @@ void ScanRecord::begin_scan(const std::string& scan_id, int levels_planned) {
   check_.reset();
   encoded_.clear();
   machine_time_s_ = 0;
-  probe_moves_ = touches_ = 0;
+  probing_ = json::object();
+  refusals_ = json::array();
+  searches_.clear();
+  survey_ = nullptr;
   remaining_machine_time_s_.reset();
 }
 
@@ -265,16 +268,42 @@ void ScanRecord::set_stylus(const std::array<double, 3>& position) {
   device_position_ = position;
 }
 
-void ScanRecord::set_machine_time(double elapsed_s, std::optional<double> remaining_s) {
+void ScanRecord::set_probing(json probing, double elapsed_s, std::optional<double> remaining_s) {
   std::lock_guard lock(mutex_);
+  probing_ = std::move(probing);
   machine_time_s_ = elapsed_s;
   remaining_machine_time_s_ = remaining_s;
 }
 
-void ScanRecord::count_probe(bool touched) {
+namespace {
+constexpr std::size_t k_refusals_kept = 20;
+}
+
+void ScanRecord::refusal(double z, const std::string& message) {
+  {
+    std::lock_guard lock(mutex_);
+    if (refusals_.size() < k_refusals_kept) refusals_.push_back({{"z", z}, {"message", message}});
+  }
+  char text[64];
+  std::snprintf(text, sizeof text, "level z=%.4f: the machine refused a move: ", z);
+  warning(text + message);
+}
+
+void ScanRecord::level_search(double z, json search) {
   std::lock_guard lock(mutex_);
-  ++probe_moves_;
-  touches_ += touched;
+  searches_[z] = std::move(search);
+}
+
+void ScanRecord::annotate_level(double z, const json& fields) {
+  std::lock_guard lock(mutex_);
+  auto& entry = searches_[z];
+  if (!entry.is_object()) entry = json::object();
+  for (const auto& [key, value] : fields.items()) entry[key] = value;
+}
+
+void ScanRecord::set_survey(json survey) {
+  std::lock_guard lock(mutex_);
+  survey_ = std::move(survey);
 }
 
 protocol::StatusSnapshot ScanRecord::status() const {
@@ -282,6 +311,7 @@ protocol::StatusSnapshot ScanRecord::status() const {
   protocol::StatusSnapshot status = status_;
   status.extra["machine_time_s"] = machine_time_s_;
   if (remaining_machine_time_s_) status.extra["remaining_machine_time_s"] = *remaining_machine_time_s_;
+  if (!probing_.empty()) status.extra["probing"] = probing_;
   if (device_position_) status.extra["device_position"] = *device_position_;
   return status;
 }
@@ -367,13 +397,19 @@ json ScanRecord::report() const {
   reconstruct::SkinReport report;
   json refinements, refused;
   protocol::StatusSnapshot status;
-  json probing;
+  json probing, survey;
+  std::map<double, json> searches;
   {
     std::lock_guard lock(mutex_);
-    // Counted by this daemon process: after a resume, since the resume.
-    // elapsed_s is the in-process machine's own clock, else wall time (a
-    // real machine's; a time-scaled lamina-sim ran `time_scale` times more).
-    probing = {{"probe_moves", probe_moves_}, {"touches", touches_}, {"elapsed_s", machine_time_s_}};
+    // Counted over every process of the scan (the journal carries them).
+    // elapsed_s is the machine's own clock when it keeps one (the in-process
+    // machine), else wall time (a real machine's; a time-scaled lamina-sim
+    // ran `time_scale` times more).
+    probing = probing_;
+    if (!probing.contains("elapsed_s")) probing["elapsed_s"] = machine_time_s_;
+    probing["refusals"] = refusals_;
+    searches = searches_;
+    survey = survey_;
     check = check_;
     report = skin_report_locked();
     refinements = refinements_;
@@ -388,6 +424,12 @@ json ScanRecord::report() const {
   j["refused_levels"] = refused;
   j["mesh_revision"] = status.mesh_revision;
   j["probing"] = probing;
+  // How each level was searched, beside its entry in `levels`.
+  if (j.contains("levels") && j["levels"].is_array())
+    for (auto& level : j["levels"])
+      if (level.contains("z"))
+        if (auto it = searches.find(level["z"].get<double>()); it != searches.end()) level["search"] = it->second;
+  j["survey"] = survey;
   return j;
 }
 

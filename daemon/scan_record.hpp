@@ -59,9 +59,18 @@ public:
   void set_device(const std::string& device_state);
   /// Where the stylus is (status `device_position`), told on every move and probe.
   void set_stylus(const std::array<double, 3>& position);
-  void set_machine_time(double elapsed_s, std::optional<double> remaining_s);
-  /// One measuring probe move (a table) or one take-point press (an arm).
-  void count_probe(bool touched);
+  /// The scan's probing figures (report.json and status `probing`, DESIGN.md
+  /// section 4.10), its machine time so far and the estimate of what is left.
+  void set_probing(nlohmann::json probing, double elapsed_s, std::optional<double> remaining_s);
+  /// A move the machine refused: kept (the first few) for the report.
+  void refusal(double z, const std::string& message);
+  /// How a level was searched (report.json levels[].search).
+  void level_search(double z, nlohmann::json search);
+  /// Adds `fields` to a level's search entry (the machine time at its end
+  /// and the estimate of what was still to go then).
+  void annotate_level(double z, const nlohmann::json& fields);
+  /// The fence survey's outcome (report.json `survey`).
+  void set_survey(nlohmann::json survey);
 
   // ---- read by the service (any thread)
   protocol::StatusSnapshot status() const;
@@ -114,7 +123,10 @@ private:
   mutable std::mutex mutex_;
   protocol::StatusSnapshot status_;
   double machine_time_s_ = 0;
-  std::uint64_t probe_moves_ = 0, touches_ = 0;  ///< by this process (since start or resume)
+  nlohmann::json probing_ = nlohmann::json::object();  ///< the session's figures, all processes of the scan
+  nlohmann::json refusals_ = nlohmann::json::array();  ///< {z, message}, the first k_refusals_kept
+  std::map<double, nlohmann::json> searches_;          ///< per level z: how it was searched
+  nlohmann::json survey_;                              ///< null until the survey ran
   std::optional<double> remaining_machine_time_s_;
   std::optional<std::array<double, 3>> device_position_;
   std::map<double, LevelEntry> levels_;  ///< by z

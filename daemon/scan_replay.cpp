@@ -9,6 +9,8 @@
 
 #include <spdlog/logger.h>
 
+#include "daemon/plane_geometry.hpp"
+#include "daemon/scan_parts.hpp"
 #include "daemon/scan_settings.hpp"
 
 namespace lamina::daemon {
@@ -65,6 +67,7 @@ std::optional<std::string> ScanSession::resume_from_journal() {
       return std::nullopt;
     }
     auto run = std::make_unique<Run>();
+    run->map = make_search_map(config_);
     run->id = dir->filename().string();
     run->dir = *dir;
     run->journal = std::move(journal).value();
@@ -81,7 +84,11 @@ std::optional<std::string> ScanSession::resume_from_journal() {
     constexpr std::uint32_t k_none = UINT32_MAX;
     std::uint32_t unfinished = k_none;  // id of a level started but not ended
     for (const auto& record : replay.records) {
-      if (const auto* r = std::get_if<journal::Refinement>(&record)) {
+      if (const auto* r = std::get_if<journal::Probing>(&record)) {
+        // The newest totals count: the scan's machine time and probing so far.
+        run->probing = r->stats;
+        run->elapsed_before_s = r->stats.elapsed_s;
+      } else if (const auto* r = std::get_if<journal::Refinement>(&record)) {
         refinements[r->level] = {static_cast<int>(r->depth), true};
         run->next_refined_id = std::max<std::uint32_t>(run->next_refined_id,
                                                        r->level + 1 - static_cast<std::uint32_t>(run->planned.size()));
@@ -103,7 +110,10 @@ std::optional<std::string> ScanSession::resume_from_journal() {
         if (auto raw = parts_.assembler(z, level->second.hits, error)) {
           if (auto added = run->skin.add_level(*raw)) {
             replayed_hits += level->second.hits.size();
-            run->done[z] = done_level(level->second.hits);
+            DoneLevel done{level_prediction(level->second.hits, z, config_), level->second.hits.size(),
+                           level->second.refined, 0, 0, 0};
+            for (const auto& c : done.prediction.contours) done.contour_mm += plane::perimeter(c.points);
+            run->done[z] = std::move(done);
             parts_.record->level_done(*raw, run->skin, level->second.refined);
           } else {
             parts_.record->level_refused(z, "refused by the skin: " + added.error->message);

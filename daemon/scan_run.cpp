@@ -8,9 +8,9 @@
 
 #include <spdlog/logger.h>
 
+#include "daemon/plane_geometry.hpp"
 #include "daemon/scan_parts.hpp"
 #include "drivers/sync.hpp"
-#include "sim/sim_device.hpp"
 
 namespace lamina::daemon {
 
@@ -18,6 +18,7 @@ using protocol::ScanState;
 
 bool ScanSession::scan_level(Run& run, Level& level) {
   level.hits.clear();
+  run.level_z = level.z;
   if (auto r = run.journal->append(journal::LevelStart{level.id, level.z}); !r) {
     set_state(ScanState::fault, r.error().message);
     return false;
@@ -26,11 +27,12 @@ bool ScanSession::scan_level(Run& run, Level& level) {
   // The scan's hits are those of its finished levels and of this one: a
   // level probed again (after a stop, a fault or a restart) counts once.
   std::uint64_t finished_hits = 0;
-  for (const auto& [z, done] : run.done) finished_hits += done.hits.size();
+  for (const auto& [z, done] : run.done) finished_hits += done.hits;
   parts_.record->set_hits(finished_hits);
   const bool walked = config_.scan.strategy == ScanStrategy::trace ? trace_level(run, level, finished_hits)
                                                                    : walk_level(run, level, finished_hits);
   if (!walked) return false;
+  journal_probing(run);
   // The level's fsync waits until its mesh is published (settle_journal).
   (void)run.journal->append_sync_owed(journal::LevelEnd{level.id, static_cast<std::uint32_t>(level.hits.size())});
   return true;
@@ -38,33 +40,107 @@ bool ScanSession::scan_level(Run& run, Level& level) {
 
 namespace {
 
-/// The in-process machine's own clock, s: it runs `sim.time_scale` times
-/// faster than real time, or does not wait at all.
-std::optional<double> sim_clock_s(const std::shared_ptr<drivers::Device>& device) {
-  auto sim = std::dynamic_pointer_cast<sim::SimDevice>(device);
-  if (!sim) return std::nullopt;
-  auto t = drivers::wait<double>([&](auto handler) { sim->machine_time(handler); });
-  if (!t) return std::nullopt;
-  return *t;
+double contour_length(const LevelPrediction& level) {
+  double length = 0;
+  for (const auto& c : level.contours) length += plane::perimeter(c.points);
+  return length;
 }
 
 }  // namespace
 
-double ScanSession::machine_elapsed_s(const Run& run) const {
-  if (run.sim_started_s) {
-    if (auto now = sim_clock_s(parts_.device)) return *now - *run.sim_started_s;
+std::optional<double> ScanSession::remaining_estimate(Run& run) const {
+  // Levels still to probe: planned ones not done (nor refused).
+  std::vector<double> left;
+  for (double z : run.planned)
+    if (!run.done.count(z) && !run.refused.count(z)) left.push_back(z);
+  if (left.empty()) return 0.0;
+  // What the levels walked in this process cost, against their contour
+  // length and search lines.
+  const double line_s_per_mm = 1.15 * 60.0 / config_.machine.travel_feed_mm_per_min;  // with the moves' ends
+  const double spacing = config_.scan.min_feature + config_.probe.stylus_radius;
+  struct Sample {
+    double length, rest;
+  };
+  std::vector<Sample> samples;
+  std::size_t planned_done = 0, refined_done = 0;
+  double ray_length = 0, true_length = 0;
+  for (const auto& [z, done] : run.done) {
+    (done.refined ? refined_done : planned_done)++;
+    if (done.machine_s <= 0) continue;
+    samples.push_back({done.contour_mm, std::max(0.0, done.machine_s - done.search_mm * line_s_per_mm)});
+    if (auto size = run.map.size_at(z); size && size->perimeter > 0) {
+      ray_length += size->perimeter;
+      true_length += done.contour_mm;
+    }
   }
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - run.started).count();
+  if (samples.empty()) return std::nullopt;
+  // rest = alpha * length + delta, least squares (alpha alone when the lengths do not vary).
+  double sl = 0, sr = 0, sll = 0, slr = 0;
+  for (const auto& s : samples) sl += s.length, sr += s.rest, sll += s.length * s.length, slr += s.length * s.rest;
+  const double n = static_cast<double>(samples.size());
+  double alpha = sl > 0 ? sr / sl : 0, delta = sl > 0 ? 0 : sr / n;
+  const double det = n * sll - sl * sl;
+  if (samples.size() >= 3 && det > 1e-6 * n * sll) {
+    const double a = (n * slr - sl * sr) / det, d = (sr - a * sl) / n;
+    if (a > 0 && d >= 0) alpha = a, delta = d;
+  }
+  // The contours still to come: the survey's profile of the part, scaled
+  // to what the levels so far measured against it; else as the last level.
+  const double scale = ray_length > 0 ? true_length / ray_length : 1.0;
+  const double last_length = std::prev(run.done.end())->second.contour_mm;
+  const double region_area = (config_.scan.region_max[0] - config_.scan.region_min[0]) *
+                             (config_.scan.region_max[1] - config_.scan.region_min[1]);
+  const double area = run.map.surveyed ? run.map.fenced_area() : region_area;
+  double total = 0;
+  for (double z : left) {
+    const auto size = run.map.size_at(z);
+    const double length = size ? scale * size->perimeter : last_length;
+    const double section = size ? scale * scale * size->area : 0;
+    const double search_mm = std::max(0.0, area - section) / spacing;
+    total += alpha * length + delta + search_mm * line_s_per_mm;
+  }
+  // Levels the skin will ask for between them, at the rate it has so far.
+  if (planned_done > 0) total *= 1.0 + static_cast<double>(refined_done) / static_cast<double>(planned_done);
+  return total;
+}
+
+double ScanSession::machine_elapsed_s(Run& run) const {
+  if (!run.clock) return run.elapsed_before_s;
+  return run.elapsed_before_s + std::max(0.0, run.clock->now() - run.clock_started_s);
+}
+
+void ScanSession::publish_probing(Run& run, std::optional<double> remaining_s) {
+  run.probing.elapsed_s = machine_elapsed_s(run);
+  run.probing.settle_waits();
+  const auto& p = config_.probe;
+  parts_.record->set_probing(to_json(run.probing, p.approach, p.search, p.touch_feed_mm_per_min), run.probing.elapsed_s,
+                             remaining_s);
+}
+
+std::optional<double> ScanSession::live_remaining(Run& run) const {
+  if (!run.estimate_s) return std::nullopt;
+  // Counting down from the last level's estimate, never to nothing while
+  // levels are left (a level dearer than expected runs over it).
+  const double spent = machine_elapsed_s(run) - run.estimate_at_s;
+  return std::max(0.05 * *run.estimate_s, *run.estimate_s - spent);
+}
+
+void ScanSession::journal_probing(Run& run) {
+  run.probing.elapsed_s = machine_elapsed_s(run);
+  run.probing.settle_waits();
+  run.probes_since_snapshot = 0;
+  (void)run.journal->append(journal::Probing{run.probing});
 }
 
 void ScanSession::run_scan(Run& run) {
-  run.sim_started_s = sim_clock_s(parts_.device);
+  run.clock = std::make_unique<MachineClock>(*parts_.device);
+  run.clock_started_s = run.clock->now();
   auto& log = parts_.log;
   bool planned_abort = false;  // aborted before the first level
   if (config_.machine.home_on_start && config_.machine.kind != drivers::MachineKind::arm) {
     set_state(ScanState::homing);
     while (true) {
-      auto homed = drivers::wait<drivers::Vec3>([&](auto handler) { parts_.device->home(handler); });
+      auto homed = motion(run).home();
       if (homed) {
         parts_.record->set_stylus({homed->x, homed->y, homed->z});
         break;
@@ -90,7 +166,10 @@ void ScanSession::run_scan(Run& run) {
       run.refused.insert(level.z);
       return false;
     }
-    run.done[level.z] = done_level(level.hits);
+    DoneLevel done{level_prediction(level.hits, level.z, config_), level.hits.size(), level.refined, level.machine_s,
+                   level.search_mm, 0};
+    done.contour_mm = contour_length(done.prediction);
+    run.done[level.z] = std::move(done);
     parts_.record->level_done(*raw, run.skin, level.refined);
     return true;
   };
@@ -163,7 +242,12 @@ void ScanSession::run_scan(Run& run) {
     if (previous && !refine(*previous, z, 0)) break;
     previous = z;
     const double elapsed = machine_elapsed_s(run);
-    parts_.record->set_machine_time(elapsed, elapsed / static_cast<double>(i + 1) * static_cast<double>(run.planned.size() - i - 1));
+    auto remaining = remaining_estimate(run);
+    if (!remaining) remaining = elapsed / static_cast<double>(i + 1) * static_cast<double>(run.planned.size() - i - 1);
+    parts_.record->annotate_level(z, {{"elapsed_s", elapsed}, {"remaining_s", *remaining}});
+    run.estimate_s = remaining;
+    run.estimate_at_s = elapsed;
+    publish_probing(run, remaining);
   }
 
   bool aborted = false, shutting_down = false;
@@ -173,6 +257,7 @@ void ScanSession::run_scan(Run& run) {
     shutting_down = shutting_down_;
   }
   if (shutting_down) {  // no ScanEnd: the next start resumes this scan
+    journal_probing(run);
     (void)run.journal->sync();
     if (log) log->info("scan {} interrupted; the journal is flushed and the scan resumes on the next start", run.id);
     return;
@@ -192,7 +277,7 @@ void ScanSession::run_scan(Run& run) {
     set_state(ScanState::fault, reason);
     return;
   }
-  parts_.record->set_machine_time(machine_elapsed_s(run), 0.0);
+  publish_probing(run, 0.0);
   parts_.record->skin_finished(run.skin);
   // Done before the results are written, so report.json says so; the
   // journal's ScanEnd comes after them (a kill in between redoes the finish).

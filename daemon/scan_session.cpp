@@ -100,6 +100,7 @@ protocol::Result<std::string> ScanSession::start(const std::optional<nlohmann::j
     std::lock_guard lock(mutex_);
     if (busy_) return ServiceError{ServiceErrorKind::conflict, "a scan is already running: abort it first"};
   }
+  run->map = make_search_map(config);
   run->id = new_scan_id();
   run->dir = config.daemon.state_dir / run->id;
   for (int suffix = 2; std::filesystem::exists(run->dir); ++suffix)
@@ -243,6 +244,7 @@ bool ScanSession::fault(Run& run, const drivers::Error& raised) {
     }
     error = opened.error();
   }
+  journal_probing(run);
   (void)run.journal->append(journal::Fault{error.code.value(), error.message});
   (void)run.journal->sync();
   if (parts_.log) parts_.log->error("device fault: {}", error.message);

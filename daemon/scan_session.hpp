@@ -29,6 +29,7 @@
 
 #include "daemon/config.hpp"
 #include "daemon/journal.hpp"
+#include "daemon/level_walk.hpp"
 #include "daemon/planner.hpp"
 #include "daemon/scan_record.hpp"
 #include "daemon/service.hpp"
@@ -43,29 +44,28 @@ class logger;
 
 namespace lamina::daemon {
 
-/// A strategy's walk over one level (the planner's ContourFollower,
-/// RadialSweep...): asks for probe moves until the level is covered.
+/// A strategy's walk over one level (daemon/level_walk.hpp's LevelWalk, the
+/// planner's RadialSweep): proposes steps (daemon/planner.hpp) until the
+/// level is covered.
 class LevelWalker {
 public:
   virtual ~LevelWalker() = default;
-  /// The next probe move, or nullopt when the level is complete.
-  virtual std::optional<ProbeMove> next() = 0;
-  /// The outcome of the move next() asked for. True when a touch became a
-  /// hit of the level (journaled, in the order the walker keeps them); a
-  /// touch the walker has no use for (a seed line meeting a contour already
-  /// followed, the touch that closes a contour) is false and stays out of
-  /// the level's hits, so ordered assembly sees each contour once, in order.
-  virtual bool report(const ProbeReport& outcome) = 0;
-  /// After the last move: where to go, in order, so that the climb to the
-  /// next level's clearance starts where it is free (empty: it already is).
-  virtual std::vector<drivers::Vec3> leave() { return {}; }
+  /// The next step, or nullopt when the level is complete.
+  virtual std::optional<Step> next() = 0;
+  /// The outcome of the step next() gave. True when a touch became a hit of
+  /// the level (journaled, in the order the walker keeps them); a touch the
+  /// walker has no use for (the touch that closes a contour) is false and
+  /// stays out of the level's hits, so ordered assembly sees each contour
+  /// once, in order.
+  virtual bool report(const StepReport& outcome) = 0;
+  /// How the level was searched (report.json levels[].search), if it says.
+  virtual nlohmann::json search_report() const { return nullptr; }
 };
 
-/// Makes the walker of the level at `z`, given the accepted hits (ball
-/// centres) of the level below it, if any (seeds for contours that cannot be
-/// reached from outside).
-using WalkerFactory =
-    std::function<std::unique_ptr<LevelWalker>(double z, const std::vector<drivers::Vec3>& hits_below)>;
+/// Makes the walker of a level from what it starts with: its z, where the
+/// stylus stands, the nearest finished levels' contours and the scan's
+/// search map.
+using WalkerFactory = std::function<std::unique_ptr<LevelWalker>(const WalkContext& context)>;
 
 /// Turns the accepted hits of a level into its contours (stylus-compensated),
 /// or an error message.
@@ -128,9 +128,15 @@ private:
   std::optional<Trace> next_trace(Run& run);
   /// Journals a trace's points that lie on the level's plane into `level`.
   bool take_trace(Run& run, Level& level, const Trace& trace, double tolerance);
-  bool probe_once(Run& run, const ProbeMove& move, ProbeReport& report);
-  /// Out of the part the way the walker came in, or back along the trail.
-  void leave_level(Run& run, double z, const std::vector<drivers::Vec3>& way);
+  /// Runs one step of a walk on the machine. False when the scan stops
+  /// (aborted, or a journal failure) instead.
+  bool run_step(Run& run, const Step& step, StepReport& report);
+  /// A refused or faulted step: the stylus back where it is known free
+  /// (or the fault waits for the operator). False when the scan stops.
+  bool recover(Run& run, const drivers::Error& error, std::size_t leg, StepReport& report);
+  /// The fence survey (daemon/survey.hpp) once the part has been found on
+  /// a level, before the next one. False when the scan stops.
+  bool ensure_survey(Run& run);
   StylusMotion& motion(Run& run);
   /// The [scan] and [probe] settings a scan runs with (a plan's, or those
   /// its journal began with); the walker and the assembler are re-made.
@@ -141,9 +147,24 @@ private:
   /// A device that is not open (it did not open at start-up) is opened
   /// first; the fault's reason is then why it will not open.
   bool fault(Run& run, const drivers::Error& error);
-  /// Machine time since the run (re)started: the in-process machine's own
-  /// clock, else wall time (a real machine's, or an arm operator's).
-  double machine_elapsed_s(const Run& run) const;
+  /// The scan's machine time: its earlier processes' (journal) plus this
+  /// one's since the run began, on the machine's own clock when it keeps one
+  /// (Device::machine_time), else the wall clock (a real machine's, or an
+  /// arm operator's).
+  double machine_elapsed_s(Run& run) const;
+  /// The machine time still to go: the levels left, each costing what the
+  /// levels so far cost per mm of contour (the survey's profile of the part
+  /// says how long their contours will be) plus its search lines, and the
+  /// inserted levels at the rate so far. Nullopt before a level is walked.
+  std::optional<double> remaining_estimate(Run& run) const;
+  /// The last estimate, less the machine time spent since (the status
+  /// between levels).
+  std::optional<double> live_remaining(Run& run) const;
+  /// The probing figures (report.json and status `probing`) brought up to
+  /// now and published with the estimate of the machine time still to go.
+  void publish_probing(Run& run, std::optional<double> remaining_s);
+  /// Journals the probing totals so far, so a resumed scan's figures add up.
+  void journal_probing(Run& run);
   void set_state(protocol::ScanState state, const std::string& reason = {});
 
   Config config_;

@@ -20,6 +20,8 @@
 
 #include "daemon/journal.hpp"
 #include "daemon/plane_frame.hpp"
+#include "daemon/probing_stats.hpp"
+#include "daemon/search_map.hpp"
 #include "daemon/scan_session.hpp"
 #include "daemon/stylus_motion.hpp"
 #include "daemon/trace_stream.hpp"
@@ -36,21 +38,22 @@ struct ScanSession::Level {
   int depth = 0;            ///< refinement depth: 0 for planned levels
   bool refined = false;
   std::vector<journal::Hit> hits;
+  double machine_s = 0;     ///< what walking it cost (this process; 0 when replayed)
+  double search_mm = 0;     ///< the length of its search lines
 };
 
-/// A level in the skin as later levels need it: where its hits touched
-/// (the walker's seeds for the level above). Not its journal records: a
-/// scan of 1,000 levels of 1,000 hits would hold 56 MB of them.
+/// A level in the skin as later levels need it: its contours as the stylus
+/// met them (ball centres: the next level's walk seeks them) and where its
+/// walk ended. Not its journal records: a scan of 1,000 levels of 1,000 hits
+/// would hold 56 MB of them.
 struct DoneLevel {
-  std::vector<drivers::Vec3> hits;  ///< ball centres, machine mm
+  LevelPrediction prediction;
+  std::size_t hits = 0;
+  bool refined = false;
+  double machine_s = 0;     ///< what walking it cost; 0: not known (replayed from the journal)
+  double search_mm = 0;
+  double contour_mm = 0;    ///< the length of its contours
 };
-
-inline DoneLevel done_level(const std::vector<journal::Hit>& hits) {
-  DoneLevel done;
-  done.hits.reserve(hits.size());
-  for (const auto& hit : hits) done.hits.push_back(hit.position);
-  return done;
-}
 
 struct ScanSession::Run {
   std::string id;
@@ -62,8 +65,16 @@ struct ScanSession::Run {
   std::map<double, DoneLevel> done;      ///< levels in the skin, by z
   std::set<double> refused;              ///< levels probed whole that the skin refused (not probed again)
   std::uint32_t next_refined_id = 0;
-  std::chrono::steady_clock::time_point started = std::chrono::steady_clock::now();
-  std::optional<double> sim_started_s;   ///< the in-process machine's clock when the run (re)started
+  std::unique_ptr<MachineClock> clock;   ///< the machine's own clock, else the wall clock
+  double clock_started_s = 0;            ///< `clock` when this process's run began
+  ProbingStats probing;                  ///< the scan's: the journal's totals before this process plus its own
+  double elapsed_before_s = 0;           ///< machine time of the scan's earlier processes (journal)
+  std::size_t probes_since_snapshot = 0; ///< measuring probes since the last journaled Probing record
+  double level_z = 0;                    ///< the level being probed (refusals are reported with it)
+  SearchMap map;                         ///< tables: fences and free columns, for every level of the run
+  bool survey_attempted = false;         ///< the fence survey ran (or was found not to apply)
+  std::optional<double> estimate_s;      ///< the last estimate of the machine time to go...
+  double estimate_at_s = 0;              ///< ...made at this machine time
   std::unique_ptr<TraceStream> trace;    ///< arms: the operator's traces
   std::unique_ptr<StylusMotion> motion;  ///< tables: where the stylus may go
 };

@@ -56,7 +56,8 @@ json scan_settings(const Config& config) {
         {"max_refine_depth", s.max_refine_depth},
         {"gap_factor", s.gap_factor},
         {"outlier_distance", s.outlier_distance},
-        {"curvature_spacing", s.curvature_spacing}}},
+        {"curvature_spacing", s.curvature_spacing},
+        {"min_feature", s.min_feature}}},
       {"probe",
        {{"stylus_radius", p.stylus_radius},
         {"approach", p.approach},
@@ -125,6 +126,7 @@ SettingsRestore restore_scan_settings(const std::string& plan_text, Config& conf
   take(s, "scan", "outlier_distance", scan.outlier_distance, number, as_json, r);
   take(s, "scan", "curvature_spacing", scan.curvature_spacing, [](const json& j) { return j.get<bool>(); },
        [](bool v) { return json(v); }, r);
+  take(s, "scan", "min_feature", scan.min_feature, number, as_json, r);
   if (plan.contains("probe")) {
     const json& p = plan.at("probe");
     auto& probe = config.probe;

@@ -1,5 +1,7 @@
 #include "drivers/device.hpp"
 
+#include "drivers/errors.hpp"
+
 namespace lamina::drivers {
 
 const char* to_string(DeviceState s) noexcept {
@@ -13,6 +15,10 @@ const char* to_string(DeviceState s) noexcept {
     case DeviceState::alarm: return "alarm";
   }
   return "unknown";
+}
+
+void Device::machine_time(Handler<double> done) {
+  done(make_error(DeviceError::unsupported, "this machine keeps no clock of its own: its time is the wall clock's"));
 }
 
 }  // namespace lamina::drivers

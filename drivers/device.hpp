@@ -100,6 +100,13 @@ public:
   /// DeviceError::unsupported.
   virtual void start_stream(std::function<void(const ArmSample&)> on_sample, Handler<void> ended) = 0;
   virtual void stop_stream() = 0;
+
+  /// The machine's own clock, s since it started, for a device that keeps
+  /// one (a simulated machine, whose time may run faster than real time or
+  /// not wait at all). A real machine's time is the wall clock's: such a
+  /// driver keeps this default, which answers unsupported at once (the one
+  /// operation allowed to complete inline), and the caller measures wall time.
+  virtual void machine_time(Handler<double> done);
 };
 
 }  // namespace lamina::drivers

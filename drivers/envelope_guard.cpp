@@ -41,4 +41,6 @@ void EnvelopeGuard::start_stream(std::function<void(const ArmSample&)> on_sample
 }
 void EnvelopeGuard::stop_stream() { inner_->stop_stream(); }
 
+void EnvelopeGuard::machine_time(Handler<double> done) { inner_->machine_time(std::move(done)); }
+
 }  // namespace lamina::drivers

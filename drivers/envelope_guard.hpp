@@ -28,6 +28,7 @@ public:
   void clear_alarm(Handler<void> done) override;
   void start_stream(std::function<void(const ArmSample&)> on_sample, Handler<void> ended) override;
   void stop_stream() override;
+  void machine_time(Handler<double> done) override;  ///< the wrapped device's clock
 
   const Envelope& envelope() const noexcept { return envelope_; }
 

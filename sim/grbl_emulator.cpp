@@ -456,7 +456,10 @@ private:
     const bool moves = axes && mode != 800;
     if (moves && mode != 0 && !(new_feed > 0)) return 22;
     const bool probe = mode == 382 || mode == 383 || mode == 384 || mode == 385;
-    if (moves && probe && target == planned_) return 33;
+    if (moves && probe && target == planned_) {
+      machine_.count_refused();
+      return 33;
+    }
     // The line is valid: commit the modal state.
     inches_ = new_inches;
     absolute_ = new_absolute;

@@ -113,6 +113,7 @@ struct Machine::Impl {
   Vec3 position;
   bool homed = false;
   double time_s = 0;
+  std::uint64_t refused = 0;
   bool known_free = false;  ///< the ball is known not to touch or sit inside the part
   /// The path of the last probe move up to where it stopped, already swept
   /// and found free: a retract back along it needs no new sweep.
@@ -230,6 +231,8 @@ const MachineOptions& Machine::options() const noexcept { return impl_->options;
 Vec3 Machine::position() const noexcept { return impl_->position; }
 bool Machine::homed() const noexcept { return impl_->homed; }
 double Machine::machine_time_s() const noexcept { return impl_->time_s; }
+std::uint64_t Machine::refused_moves() const noexcept { return impl_->refused; }
+void Machine::count_refused() noexcept { ++impl_->refused; }
 
 void Machine::spend_time(double seconds) noexcept {
   if (seconds > 0) impl_->time_s += seconds;
@@ -250,6 +253,18 @@ drivers::Result<Motion> Machine::home() {
 }
 
 drivers::Result<Motion> Machine::move(Vec3 target, double feed_mm_per_min) {
+  auto motion = move_checked(target, feed_mm_per_min);
+  if (!motion) ++impl_->refused;
+  return motion;
+}
+
+drivers::Result<Motion> Machine::probe(Vec3 target, double feed_mm_per_min) {
+  auto motion = probe_checked(target, feed_mm_per_min);
+  if (!motion) ++impl_->refused;
+  return motion;
+}
+
+drivers::Result<Motion> Machine::move_checked(Vec3 target, double feed_mm_per_min) {
   if (auto ok = impl_->check_command(target, feed_mm_per_min); !ok) return ok.error();
   const double speed = impl_->clamp_feed(feed_mm_per_min);
   if (target == impl_->position) return impl_->plan(target, speed, target);
@@ -269,7 +284,7 @@ drivers::Result<Motion> Machine::move(Vec3 target, double feed_mm_per_min) {
   return motion;
 }
 
-drivers::Result<Motion> Machine::probe(Vec3 target, double feed_mm_per_min) {
+drivers::Result<Motion> Machine::probe_checked(Vec3 target, double feed_mm_per_min) {
   Impl& m = *impl_;
   if (auto ok = m.check_command(target, feed_mm_per_min); !ok) return ok.error();
   if (auto ok = m.check_start_clear(); !ok) return ok.error();

@@ -72,6 +72,13 @@ public:
   Vec3 position() const noexcept;
   bool homed() const noexcept;
   double machine_time_s() const noexcept;  ///< total machine time spent so far
+  /// Moves and probes refused so far: each one a real machine would have
+  /// crashed on or alarmed at (into the part, starting in contact, outside
+  /// its travel, the shaft into the part, not homed, a bad feed).
+  std::uint64_t refused_moves() const noexcept;
+  /// A command an emulator refused before the machine saw it (GRBL's
+  /// error:33, a probe to where the stylus stands): counted with the others.
+  void count_refused() noexcept;
   /// Count time spent outside motions: an arm's operator tracing by hand.
   void spend_time(double seconds) noexcept;
 
@@ -96,6 +103,8 @@ public:
   double move_time_s(double length_mm, double feed_mm_per_min) const noexcept;
 
 private:
+  drivers::Result<Motion> move_checked(Vec3 target, double feed_mm_per_min);
+  drivers::Result<Motion> probe_checked(Vec3 target, double feed_mm_per_min);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -40,7 +40,7 @@ constexpr const char* k_usage =
     "Emulates a machine probing the part MESH (an OFF/PLY/STL/OBJ file, or a primitive:\n"
     "sphere:R, box:X,Y,Z, cylinder:R,H, torus:R,r, double-torus:R,r; mm).\n"
     "Prints one line \"lamina-sim: serving PROTOCOL on ENDPOINT\" on stdout when ready,\n"
-    "then serves until SIGINT or SIGTERM, and then prints \"lamina-sim: machine time T s\".\n"
+    "then serves until SIGINT or SIGTERM, and then prints \"lamina-sim: machine time T s, N refused moves\".\n"
     "\n"
     "  --object MESH          the part (required)\n"
     "  --scale S              scale the part by S (default 1)\n"
@@ -247,7 +247,8 @@ int main(int argc, char** argv) {
     return 2;
   }
   // What the run cost the machine, for whoever timed it (tests/scenarios/e2e_scan.sh).
-  std::printf("lamina-sim: machine time %.3f s\n", machine.machine_time_s());
+  std::printf("lamina-sim: machine time %.3f s, %llu refused moves\n", machine.machine_time_s(),
+              static_cast<unsigned long long>(machine.refused_moves()));
   std::fflush(stdout);
   if (!result) {
     std::fprintf(stderr, "lamina-sim: %s\n", result.error().message.c_str());

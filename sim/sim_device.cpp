@@ -94,7 +94,13 @@ std::shared_ptr<SimDevice> SimDevice::create(boost::asio::any_io_executor execut
 }
 
 SimDevice::SimDevice(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
-SimDevice::~SimDevice() = default;
+SimDevice::~SimDevice() {
+  // What the run cost the machine, as lamina-sim prints it at exit (the
+  // end-to-end scenarios read both).
+  if (impl_ && impl_->options.logger)
+    impl_->options.logger->info("in-process machine: machine time {:.3f} s, {} refused moves",
+                                impl_->machine->machine_time_s(), impl_->machine->refused_moves());
+}
 
 drivers::DeviceInfo SimDevice::info() const { return {impl_->options.name, drivers::MachineKind::table}; }
 

@@ -55,7 +55,7 @@ public:
   void stop_stream() override;
 
   /// Total machine time so far, s (posted: the handler runs on the strand).
-  void machine_time(drivers::Handler<double> done);
+  void machine_time(drivers::Handler<double> done) override;
 
   struct Impl;
 

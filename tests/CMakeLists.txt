@@ -31,9 +31,12 @@ endfunction()
 # the build dir as $1, then ARGS. Exit N (a known gap, measured and printed)
 # is reported by CTest as skipped, never as passed.
 function(lamina_add_scenario name script)
-  cmake_parse_arguments(ARG "" "SKIP_RETURN_CODE" "LABELS;ARGS" ${ARGN})
+  cmake_parse_arguments(ARG "" "SKIP_RETURN_CODE;TIMEOUT" "LABELS;ARGS" ${ARGN})
+  if(NOT DEFINED ARG_TIMEOUT)
+    set(ARG_TIMEOUT 600)
+  endif()
   add_test(NAME scenario.${name} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/${script} ${PROJECT_BINARY_DIR} ${ARG_ARGS})
-  set_tests_properties(scenario.${name} PROPERTIES LABELS "scenario;${ARG_LABELS}" TIMEOUT 600
+  set_tests_properties(scenario.${name} PROPERTIES LABELS "scenario;${ARG_LABELS}" TIMEOUT ${ARG_TIMEOUT}
     ENVIRONMENT "LAMINA_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
   if(DEFINED ARG_SKIP_RETURN_CODE)
     set_tests_properties(scenario.${name} PROPERTIES SKIP_RETURN_CODE ${ARG_SKIP_RETURN_CODE})
@@ -81,6 +84,29 @@ if(LAMINA_TESTS)
     lamina_add_scenario(${name} scenarios/e2e_scan.sh LABELS e2e ARGS ${path} ${part} SKIP_RETURN_CODE 77)
   endforeach()
   lamina_add_scenario(e2e_faults scenarios/e2e_faults.sh LABELS e2e)
+  # Acquisition (issue 16): every development mesh at 100 mm, centred, near
+  # a corner and turned 37 degrees near an edge of a 240 x 240 mm search
+  # region, through the in-process machine (no waiting: machine time is the
+  # machine's own clock); two separate bodies; one part through each table
+  # driver against lamina-sim. `ctest -L acquisition` runs them all,
+  # `-L acquisition_drivers` the driver paths alone.
+  foreach(part IN ITEMS sphere966 handle rotor_small knot1 femur elephant couplingdown)
+    foreach(placement IN ITEMS centred corner rotated)
+      lamina_add_scenario(acq_sim_${part}_${placement} scenarios/e2e_acquisition.sh LABELS acquisition
+        ARGS sim ${part} ${placement} SKIP_RETURN_CODE 77 TIMEOUT 900)
+    endforeach()
+  endforeach()
+  lamina_add_scenario(acq_sim_two_bodies scenarios/e2e_acquisition.sh LABELS acquisition
+    ARGS sim two-bodies centred SKIP_RETURN_CODE 77 TIMEOUT 900)
+  foreach(scan IN ITEMS grbl:handle:corner modbus-tcp:knot1:rotated modbus-rtu:femur:centred)
+    string(REPLACE ":" ";" fields ${scan})
+    list(GET fields 0 path)
+    list(GET fields 1 part)
+    list(GET fields 2 placement)
+    string(REPLACE "-" "_" name "acq_${path}_${part}_${placement}")
+    lamina_add_scenario(${name} scenarios/e2e_acquisition.sh LABELS "acquisition;acquisition_drivers"
+      ARGS ${path} ${part} ${placement} SKIP_RETURN_CODE 77 TIMEOUT 900)
+  endforeach()
 endif()
 if(LAMINA_BENCH)
   add_subdirectory(bench)

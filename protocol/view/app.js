@@ -208,6 +208,13 @@ function renderStatus(status) {
   $('hits').textContent = String(status.hits ?? 0);
   $('elapsed').textContent = machineTime(status.machine_time_s);
   $('remaining').textContent = machineTime(status.remaining_machine_time_s);
+  // What the machine time is made of (DESIGN.md 4.10), on hover.
+  const probing = status.probing;
+  if (probing && typeof probing.floor_s === 'number') {
+    $('elapsed').title = `floor ${machineTime(probing.floor_s)} (${probing.touches} touches, ${probing.misses} misses)` +
+      (probing.refused_moves ? `; ${probing.refused_moves} moves refused` : '');
+    $('remaining').title = 'estimated from the levels so far and the part\'s profile from the fence survey';
+  }
   const planned = status.levels_planned || 0;
   const percent = planned > 0 ? Math.min(100, (100 * (status.levels_done || 0)) / planned) : 0;
   $('progress').firstElementChild.style.width = `${percent}%`;

@@ -1,4 +1,5 @@
 #include "daemon/journal.hpp"
+#include "daemon/crc32.hpp"
 
 #include <chrono>
 #include <filesystem>
@@ -49,6 +50,12 @@ std::vector<journal::Record> sample_records() {
   records.push_back(journal::Refinement{7, 2.0, 0, 1, 1, "slab 0-1 ambiguous"});
   records.push_back(journal::Fault{5, "ALARM:1 hard limit"});
   records.push_back(journal::Resume{1});
+  ProbingStats stats;
+  stats.elapsed_s = 46639.5, stats.probe_moves = 4961, stats.touches = 4553, stats.misses = 408;
+  stats.refused_moves = 2, stats.guarded_stops = 17, stats.short_approaches = 4000, stats.degenerate_skipped = 1;
+  stats.approach_saved_s = 3210.25;
+  for (std::size_t k = 0; k < k_motion_kinds; ++k) stats.by_kind_s[k] = 100.0 * static_cast<double>(k + 1) + 0.5;
+  records.push_back(journal::Probing{stats});
   records.push_back(journal::ScanEnd{journal::ScanEnd::Outcome::done, ""});
   return records;
 }
@@ -77,6 +84,29 @@ TEST(JournalRecord, EveryRecordTypeRoundTrips) {
     EXPECT_EQ(r.consumed, bytes.size());
     EXPECT_EQ(back, record);
   }
+}
+
+TEST(JournalRecord, ProbingTotalsKeepTheFieldsAReaderKnowsAndSkipTheRest) {
+  // A newer writer's record, with one more field than this reader knows.
+  ProbingStats stats;
+  stats.touches = 12, stats.elapsed_s = 34.5, stats.degenerate_skipped = 3;
+  std::vector<std::uint8_t> bytes;
+  journal::encode(journal::Probing{stats}, bytes);
+  ASSERT_EQ(bytes[8], 9);  // Probing is type 9: length, crc, type, then a field count
+  const std::uint32_t count = bytes[9] | bytes[10] << 8 | bytes[11] << 16 | bytes[12] << 24;
+  EXPECT_EQ(bytes.size(), 8u + 1u + 4u + 8u * count);
+  const std::uint32_t more = count + 1;
+  for (int i = 0; i < 4; ++i) bytes[9 + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(more >> (8 * i));
+  for (int i = 0; i < 8; ++i) bytes.push_back(i == 7 ? 0x40 : 0);  // 2.0
+  const auto length = static_cast<std::uint32_t>(bytes.size() - 8);
+  for (int i = 0; i < 4; ++i) bytes[static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(length >> (8 * i));
+  std::uint32_t crc = crc32(bytes.data(), 4);
+  crc = crc32(bytes.data() + 8, length, crc);
+  for (int i = 0; i < 4; ++i) bytes[4 + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(crc >> (8 * i));
+  journal::Record back;
+  ASSERT_EQ(journal::parse(bytes.data(), bytes.data() + bytes.size(), back).status,
+            journal::ParseResult::Status::complete);
+  EXPECT_EQ(std::get<journal::Probing>(back).stats, stats);
 }
 
 TEST(JournalRecord, ParserIsIncremental) {

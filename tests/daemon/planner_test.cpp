@@ -1,84 +1,149 @@
+// The planner against a table in one process: an analytic part in
+// ball-centre space (already grown by the stylus radius), whose section may
+// change with height, and a machine that runs the walk's steps the way the
+// session does: plain legs must never meet the part (counted as collisions),
+// guarded legs stop at the first contact and back off, probes start free
+// (else counted as refusals) and stop at the first contact.
 #include "daemon/planner.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <functional>
+#include <string>
 #include <numbers>
 
 #include <gtest/gtest.h>
 
 #include "daemon/level_assembly.hpp"
+#include "daemon/level_walk.hpp"
+#include "daemon/plane_geometry.hpp"
+#include "daemon/survey.hpp"
 #include "reconstruct/geometry.hpp"
 
 namespace lamina::daemon {
 namespace {
 
-/// An analytic part in one level plane, in ball-centre space (already grown
-/// by the stylus radius): "probe from A toward B returns the first crossing".
-struct Oracle {
-  std::function<bool(Point2)> in_material;
+using plane::distance;
+
+struct Table {
+  /// Material (ball-centre space) at plane point p and height z.
+  std::function<bool(Point2, double)> material;
   drivers::Envelope envelope{{0, 0, 0}, {300, 300, 200}};
-  double level_z = 10;
-  std::size_t collisions = 0;  ///< travel moves at level height that entered material
+  double clearance = 150;
+  double retract = 1;
+  Vec3 at{150, 150, 150};
+  std::size_t collisions = 0, refusals = 0, outside = 0, degenerate = 0, steps = 0, touches = 0, misses = 0;
+  std::size_t guarded_stops = 0, blocked_escapes = 0;
+  double guarded_mm = 0, plain_mm = 0, probe_mm = 0;
 
-  ProbeReport probe(const ProbeMove& move) {
-    EXPECT_FALSE(move.travel.empty());
-    Vec3 from = move.travel.front();
-    for (std::size_t i = 0; i < move.travel.size(); ++i) {
-      const Vec3& p = move.travel[i];
-      EXPECT_TRUE(envelope.contains(p)) << p.x << "," << p.y << "," << p.z;
-      const bool at_level = std::fabs(from.z - level_z) < 1e-9 && std::fabs(p.z - level_z) < 1e-9;
-      if (auto t = at_level ? first_crossing(from, p) : std::nullopt) {
-        if (i + 1 < move.travel.size()) {
-          ++collisions;  // an unguarded leg hit the part
-        } else {         // the guarded last leg stops on touch, and says where
-          return {ProbeReport::Kind::blocked, {from.x + *t * (p.x - from.x), from.y + *t * (p.y - from.y), level_z}, true};
-        }
-      }
-      from = p;
-    }
-    EXPECT_TRUE(envelope.contains(move.target));
-    const Vec3 start = move.travel.back();
-    if (in_material({start.x, start.y})) return {ProbeReport::Kind::blocked, start};
-    if (auto t = first_crossing(start, move.target)) {
-      return {ProbeReport::Kind::touched,
-              {start.x + *t * (move.target.x - start.x), start.y + *t * (move.target.y - start.y), level_z}};
-    }
-    return {ProbeReport::Kind::missed, move.target};
+  bool solid(const Vec3& p) const { return p.z < clearance - 1e-9 && material({p.x, p.y}, p.z); }
+  static double length(const Vec3& a, const Vec3& b) { return std::hypot(b.x - a.x, b.y - a.y, b.z - a.z); }
+  static Vec3 lerp(const Vec3& a, const Vec3& b, double t) {
+    return {a.x + t * (b.x - a.x), a.y + t * (b.y - a.y), a.z + t * (b.z - a.z)};
   }
-
-  std::optional<double> first_crossing(const Vec3& a, const Vec3& b) const {
-    const double length = std::hypot(b.x - a.x, b.y - a.y);
-    const int steps = std::max(1, static_cast<int>(length / 0.05));
-    auto at = [&](double t) { return Point2{a.x + t * (b.x - a.x), a.y + t * (b.y - a.y)}; };
-    for (int i = 1; i <= steps; ++i) {
-      const double t = static_cast<double>(i) / steps;
-      if (!in_material(at(t))) continue;
-      double lo = static_cast<double>(i - 1) / steps, hi = t;
-      for (int k = 0; k < 40; ++k) {
+  /// Fraction of a -> b at the first contact, if any.
+  std::optional<double> first_contact(const Vec3& a, const Vec3& b) const {
+    const int n = std::max(1, static_cast<int>(length(a, b) / 0.05));
+    for (int i = 1; i <= n; ++i) {
+      const double t = static_cast<double>(i) / n;
+      if (!solid(lerp(a, b, t))) continue;
+      double lo = static_cast<double>(i - 1) / n, hi = t;
+      for (int k = 0; k < 50; ++k) {
         const double mid = 0.5 * (lo + hi);
-        (in_material(at(mid)) ? hi : lo) = mid;
+        (solid(lerp(a, b, mid)) ? hi : lo) = mid;
       }
       return lo;
     }
     return std::nullopt;
   }
+
+  StepReport run(const Step& step) {
+    ++steps;
+    for (std::size_t i = 0; i < step.travel.size(); ++i) {
+      const Leg& leg = step.travel[i];
+      Vec3 to = leg.to;
+      if (leg.kind == Leg::Kind::escape) to = {at.x, at.y, clearance};
+      if (!envelope.contains(to)) ++outside;
+      if (length(at, to) < 1e-9) continue;
+      const auto t = first_contact(at, to);
+      switch (leg.kind) {
+        case Leg::Kind::escape:
+          if (t) ++blocked_escapes;  // the session would go back along the trail; the walks should not need it
+          at = to;
+          break;
+        case Leg::Kind::plain:
+          if (t) ++collisions;
+          plain_mm += length(at, to);
+          at = to;
+          break;
+        case Leg::Kind::guarded:
+          if (t) {
+            ++guarded_stops;
+            const Vec3 c = lerp(at, to, *t);
+            const double d = length(at, c);
+            guarded_mm += d;
+            const Vec3 back = leg.backoff > 0 && leg.backoff < d ? lerp(c, at, leg.backoff / d) : at;
+            at = back;
+            return {StepReport::Kind::blocked, i, c, back};
+          }
+          guarded_mm += length(at, to);
+          at = to;
+          break;
+      }
+    }
+    if (!step.probe) return {StepReport::Kind::done, step.travel.size(), {}, at};
+    if (length(at, *step.probe) < 1e-3) ++degenerate;
+    if (solid(at)) {
+      ++refusals;
+      return {StepReport::Kind::refused, step.travel.size(), {}, at};
+    }
+    const Vec3 start = at;
+    if (const auto t = first_contact(at, *step.probe)) {
+      ++touches;
+      const Vec3 c = lerp(at, *step.probe, *t);
+      const double d = length(start, c);
+      probe_mm += d;
+      at = lerp(c, start, std::min(1.0, std::min(retract, d) / std::max(d, 1e-12)));
+      return {StepReport::Kind::touched, step.travel.size(), c, at};
+    }
+    ++misses;
+    probe_mm += length(at, *step.probe);
+    at = *step.probe;
+    return {StepReport::Kind::missed, step.travel.size(), {}, at};
+  }
+
+  void expect_clean() const {
+    EXPECT_EQ(collisions, 0u) << "plain moves met the part";
+    EXPECT_EQ(refusals, 0u) << "probes started in contact";
+    EXPECT_EQ(outside, 0u) << "moves left the envelope";
+    EXPECT_EQ(degenerate, 0u) << "zero-length probes";
+    EXPECT_EQ(blocked_escapes, 0u);
+  }
 };
 
-struct Walk {
-  std::size_t probes = 0;
-};
+std::string describe(const LevelWalk& w) {
+  std::string text;
+  for (const auto& c : w.contours()) {
+    char line[200];
+    std::snprintf(line, sizeof line, "\n  %s contour by %s: %zu points%s, from (%.2f, %.2f) to (%.2f, %.2f)",
+                  c.hole ? "hole" : "outer", c.found_by.c_str(), c.points.size(), c.closed ? ", closed" : ", open",
+                  c.points.front().x, c.points.front().y, c.points.back().x, c.points.back().y);
+    text += line;
+  }
+  return text + "\n" + w.search_report().dump();
+}
 
-template <class Strategy>
-Walk run(Strategy& strategy, Oracle& oracle, std::size_t limit = 20000) {
-  Walk walk;
-  while (auto move = strategy.next()) {
-    strategy.report(oracle.probe(*move));
-    if (++walk.probes > limit) {
-      ADD_FAILURE() << "the strategy does not terminate";
+template <class Walk>
+std::size_t walk(Walk& w, Table& table, std::size_t limit = 40000) {
+  std::size_t steps = 0;
+  while (auto step = w.next()) {
+    w.report(table.run(*step));
+    if (++steps > limit) {
+      ADD_FAILURE() << "the walk does not end";
       break;
     }
   }
-  return walk;
+  return steps;
 }
 
 WalkOptions options() {
@@ -91,14 +156,48 @@ WalkOptions options() {
   o.approach = 3;
   o.search = 3;
   o.retract = 1;
+  o.stylus_radius = 1;
+  o.min_feature = 6;
+  o.level_spacing = 2;
   return o;
 }
 
 auto disc(Point2 c, double r) {
-  return [=](Point2 p) { return std::hypot(p.x - c.x, p.y - c.y) < r; };
+  return [=](Point2 p, double) { return std::hypot(p.x - c.x, p.y - c.y) < r; };
 }
 
-double radius_about(const Vec3& p, Point2 c) { return std::hypot(p.x - c.x, p.y - c.y); }
+double radius_about(Point2 p, Point2 c) { return distance(p, c); }
+
+/// A level walk at z = 10 starting at clearance above the region's corner.
+LevelWalk level_walk(const WalkOptions& o, std::vector<LevelPrediction> nearby = {}, SearchMap* map = nullptr) {
+  WalkContext context;
+  context.z = 10;
+  context.at = {o.region_min[0], o.region_min[1], o.clearance_z};
+  context.nearby = std::move(nearby);
+  context.map = map;
+  return LevelWalk(o, context);
+}
+
+std::vector<Point2> circle(Point2 c, double r, int n = 64) {
+  std::vector<Point2> points;
+  for (int i = 0; i < n; ++i) {
+    const double a = 2 * std::numbers::pi * i / n;
+    points.push_back({c.x + r * std::cos(a), c.y + r * std::sin(a)});
+  }
+  return points;
+}
+
+/// A certified fence around `c` of radius `r` (as a survey would leave it).
+SearchMap fenced(Point2 c, double r) {
+  SearchMap map(2.8);
+  Fence f;
+  f.centre = c;
+  for (auto& radius : f.radius) radius = r;
+  f.certified = true;
+  map.fences.push_back(f);
+  map.surveyed = true;
+  return map;
+}
 
 TEST(LevelPositions, BySpacingAndByCount) {
   EXPECT_EQ(level_positions(1, 79, 2.0, std::nullopt).size(), 40u);
@@ -148,184 +247,259 @@ TEST(LevelPlan, RefusesAPlanWhoseRegionLeavesTheEnvelope) {
   EXPECT_NE(plan.error().message.find("plan refused"), std::string::npos);
 }
 
-TEST(ContourFollower, FollowsACircleFromOutsideUntilItCloses) {
-  Oracle oracle{disc({150, 150}, 31)};
-  ContourFollower follower(10, options());
-  run(follower, oracle);
-  ASSERT_EQ(follower.contours().size(), 1u);
-  const auto& hits = follower.contours()[0];
-  const double expected = 2 * std::numbers::pi * 31 / 2;
-  EXPECT_NEAR(static_cast<double>(hits.size()), expected, 0.1 * expected);
-  for (const auto& h : hits) {
-    EXPECT_NEAR(radius_about(h.position, {150, 150}), 31, 1e-3);
-    EXPECT_EQ(h.position.z, 10);
+TEST(LevelWalk, FindsACircleWhereverItIsInTheRegion) {
+  for (Point2 c : {Point2{150, 150}, Point2{96, 96}, Point2{205, 150}, Point2{150, 83}}) {
+    SCOPED_TRACE(testing::Message() << "circle at " << c.x << ", " << c.y);
+    Table table{disc(c, 15)};
+    auto w = level_walk(options());
+    walk(w, table);
+    table.expect_clean();
+    ASSERT_EQ(w.contours().size(), 1u);
+    const auto& found = w.contours()[0];
+    EXPECT_TRUE(found.closed);
+    EXPECT_EQ(found.found_by, "search");
+    EXPECT_GT(found.points.size(), 35u);
+    for (const auto& p : found.points) EXPECT_NEAR(radius_about(p, c), 15, 1e-3);
   }
-  EXPECT_EQ(follower.open_contours(), 0u);
-  EXPECT_EQ(oracle.collisions, 0u);
-  const auto level = assemble_level(follower.hits(), 10, PlaneFrame{}, {2, 3, 0, 3, true});
-  ASSERT_EQ(level.contours.size(), 1u);
-  EXPECT_EQ(level.gaps, 0u);
-  EXPECT_NEAR(std::fabs(reconstruct::signed_area(level.contours[0].points)), std::numbers::pi * 31 * 31, 0.01 * 3019);
 }
 
-TEST(ContourFollower, FindsTwoSeparateBodies) {
-  const auto a = disc({120, 150}, 15), b = disc({185, 150}, 15);
-  Oracle oracle{[=](Point2 p) { return a(p) || b(p); }};
-  ContourFollower follower(10, options());
-  run(follower, oracle);
-  ASSERT_EQ(follower.contours().size(), 2u);
-  for (const auto& c : follower.contours()) EXPECT_GT(c.size(), 30u);
-  EXPECT_EQ(oracle.collisions, 0u);
-}
-
-TEST(ContourFollower, FollowsARoundedBoxAroundItsConvexCorners) {
-  // A 40 x 40 box grown by a 1 mm ball.
-  Oracle oracle{[](Point2 p) {
-    const double dx = std::max(std::fabs(p.x - 150) - 20, 0.0), dy = std::max(std::fabs(p.y - 150) - 20, 0.0);
-    return std::hypot(dx, dy) < 1;
+TEST(LevelWalk, FindsEverySeparateBodyOfMinFeatureWidth) {
+  // Three pieces 6 mm across (8 in ball-centre space), anywhere.
+  const std::vector<Point2> centres{{100, 190}, {171, 97}, {213, 212}};
+  Table table{[&](Point2 p, double) {
+    for (const auto& c : centres)
+      if (distance(p, c) < 4) return true;
+    return false;
   }};
-  ContourFollower follower(10, options());
-  run(follower, oracle);
-  ASSERT_EQ(follower.contours().size(), 1u);
-  const auto level = assemble_level(follower.hits(), 10, PlaneFrame{}, {2, 3, 0, 3, true});
-  ASSERT_EQ(level.contours.size(), 1u);
-  const double area = std::fabs(reconstruct::signed_area(level.contours[0].points));
-  EXPECT_NEAR(area, 42 * 42 - (4 - std::numbers::pi), 0.03 * 42 * 42);
+  auto w = level_walk(options());
+  walk(w, table);
+  table.expect_clean();
+  ASSERT_EQ(w.contours().size(), 3u);
+  for (const auto& found : w.contours()) EXPECT_TRUE(found.closed);
+  EXPECT_EQ(w.search_report()["found_by_search"], 3u);
 }
 
-TEST(ContourFollower, TorusSectionHoleIsSeededFromAboveAndFromTheLevelBelow) {
-  // A lying torus cut near its middle: an annulus 28 < r < 52 about (150, 150).
-  auto annulus = [](Point2 p) {
-    const double r = std::hypot(p.x - 150, p.y - 150);
-    return r > 28 && r < 52;
+TEST(LevelWalk, FollowsConvexAndConcaveCornersAndANarrowSlot) {
+  // A plus sign (concave corners), and a block with a 3 mm slot cut into it.
+  auto plus = [](Point2 p, double) {
+    const double dx = std::abs(p.x - 130), dy = std::abs(p.y - 150);
+    return (dx < 6 && dy < 18) || (dx < 18 && dy < 6);
   };
-  {
-    // Not from the border: found by the descent at the outer contour's
-    // centroid, which is in the hole.
-    Oracle oracle{annulus};
-    ContourFollower follower(10, options());
-    run(follower, oracle);
-    ASSERT_EQ(follower.contours().size(), 2u);
-    for (const auto& h : follower.contours()[1]) EXPECT_NEAR(radius_about(h.position, {150, 150}), 28, 1e-3);
-    EXPECT_EQ(oracle.collisions, 0u);
+  auto slotted = [](Point2 p, double) {
+    const bool block = p.x > 170 && p.x < 200 && p.y > 135 && p.y < 165;
+    const bool slot = p.x > 170 && p.x < 190 && std::abs(p.y - 150) < 1.5;
+    return block && !slot;
+  };
+  Table table{[&](Point2 p, double z) { return plus(p, z) || slotted(p, z); }};
+  auto w = level_walk(options());
+  walk(w, table);
+  table.expect_clean();
+  ASSERT_EQ(w.contours().size(), 2u) << describe(w);
+  for (const auto& found : w.contours()) {
+    EXPECT_TRUE(found.closed);
+    // Every point on the part's boundary: free there, material just past it.
+    for (std::size_t i = 0; i < found.points.size(); ++i) {
+      const Point2 p = found.points[i], d = found.directions[i];
+      EXPECT_FALSE(table.solid({p.x, p.y, 10}));
+      EXPECT_TRUE(table.solid({p.x + 0.01 * d.x, p.y + 0.01 * d.y, 10}));
+    }
   }
-  // The level below saw the hole at r = 29.
-  std::vector<Point2> hole_below;
-  for (int i = 0; i < 90; ++i)
-    hole_below.push_back({150 + 29 * std::cos(i * std::numbers::pi / 45), 150 + 29 * std::sin(i * std::numbers::pi / 45)});
-  Oracle oracle{annulus};
-  ContourFollower follower(10, options(), {hole_below});
-  run(follower, oracle);
-  ASSERT_EQ(follower.contours().size(), 2u);
-  for (const auto& h : follower.contours()[1]) EXPECT_NEAR(radius_about(h.position, {150, 150}), 28, 1e-3);
-  EXPECT_EQ(follower.open_contours(), 0u);
-  EXPECT_EQ(oracle.collisions, 0u);
-  const auto level = assemble_level(follower.hits(), 10, PlaneFrame{}, {2, 3, 0, 3, true});
-  EXPECT_EQ(level.contours.size(), 2u);
 }
 
-TEST(ContourFollower, FollowsAPlusShapeIntoItsConcaveCorners) {
-  // Two 60 x 20 bars crossing at (150, 150), grown by a 1 mm ball.
-  auto bar = [](Point2 p, double hx, double hy) {
-    const double dx = std::max(std::fabs(p.x - 150) - hx, 0.0), dy = std::max(std::fabs(p.y - 150) - hy, 0.0);
-    return std::hypot(dx, dy) < 1;
-  };
-  Oracle oracle{[&](Point2 p) { return bar(p, 30, 10) || bar(p, 10, 30); }};
-  ContourFollower follower(10, options());
-  run(follower, oracle);
-  ASSERT_EQ(follower.contours().size(), 1u);
-  EXPECT_EQ(follower.open_contours(), 0u);
-  const auto level = assemble_level(follower.hits(), 10, PlaneFrame{}, {2, 3, 0, 3, true});
-  ASSERT_EQ(level.contours.size(), 1u);
-  // Plus of area 2000 and perimeter 240 grown by 1 mm: about 2000 + 240 + pi.
-  EXPECT_NEAR(std::fabs(reconstruct::signed_area(level.contours[0].points)), 2243, 0.03 * 2243);
-  EXPECT_EQ(oracle.collisions, 0u);
+TEST(LevelWalk, SeeksThePredictedContourWhereItGrew) {
+  const Point2 c{150, 150};
+  Table table{disc(c, 24)};
+  LevelPrediction below{8, {{circle(c, 20), false}}, Point2{170, 150}};
+  SearchMap map = fenced(c, 40);
+  auto w = level_walk(options(), {below}, &map);
+  walk(w, table);
+  table.expect_clean();
+  ASSERT_EQ(w.contours().size(), 1u);
+  EXPECT_EQ(w.contours()[0].found_by, "prediction");
+  EXPECT_TRUE(w.contours()[0].closed);
+  EXPECT_EQ(w.search_report()["searched"], "fences");
+  EXPECT_EQ(w.search_report()["found_by_search"], 0u);
 }
 
-TEST(ContourFollower, FollowsASlotNarrowerThanItsApproach) {
-  // A 60 x 40 block with a slot 6 mm wide cut 30 mm in from its right side,
-  // grown by a 1 mm ball: 4 mm of room for the ball centre in the slot,
-  // less than the 5 mm approach. Starting each probe 5 mm out puts the
-  // start beyond the slot's far wall; the guarded leg meets that wall and
-  // the follower starts nearer instead of cutting across the slot's mouth.
-  auto material = [](Point2 p) {
-    const double dx = std::max({120 - p.x, p.x - 180, 0.0}), dy = std::max({130 - p.y, p.y - 170, 0.0});
-    const bool in_block = std::hypot(dx, dy) < 1;
-    const bool in_slot = p.x > 151 && p.y > 148 && p.y < 152;
-    return in_block && !in_slot;
-  };
-  Oracle oracle{material};
-  auto o = options();
-  o.approach = 5;
-  o.retract = 1;
-  ContourFollower follower(10, o);
-  run(follower, oracle);
-  ASSERT_EQ(follower.contours().size(), 1u);
-  EXPECT_EQ(follower.open_contours(), 0u);
-  const auto level = assemble_level(follower.hits(), 10, PlaneFrame{}, {2, 3, 0, 3, true});
-  ASSERT_EQ(level.contours.size(), 1u);
-  // Grown block 62 x 42 less its rounded corners, less the slot's 30 x 4:
-  // 2603 - 120 = 2483. Across the mouth it would be 2603.
-  EXPECT_NEAR(std::fabs(reconstruct::signed_area(level.contours[0].points)), 2483, 40);
-  // Hits on both walls deep in the slot.
-  int upper = 0, lower = 0;
-  for (const auto& hit : follower.hits()) {
-    if (hit.position.x < 160 || hit.position.x > 175) continue;
-    upper += std::fabs(hit.position.y - 152) < 0.05;
-    lower += std::fabs(hit.position.y - 148) < 0.05;
+TEST(LevelWalk, FindsAPieceBornBetweenLevelsInsideTheFence) {
+  const Point2 c{150, 150}, born{150, 122};
+  Table table{[&](Point2 p, double) { return distance(p, c) < 15 || distance(p, born) < 4; }};
+  LevelPrediction below{8, {{circle(c, 15), false}}, Point2{165, 150}};
+  SearchMap map = fenced(c, 40);
+  auto w = level_walk(options(), {below}, &map);
+  walk(w, table);
+  table.expect_clean();
+  ASSERT_EQ(w.contours().size(), 2u);
+  EXPECT_EQ(w.search_report()["found_by_search"], 1u);
+}
+
+TEST(LevelWalk, FindsBothPiecesOfAContourThatSplit) {
+  // Below: one peanut; here: two discs (a branch between the levels).
+  const Point2 a{135, 150}, b{165, 150};
+  Table table{[&](Point2 p, double) { return distance(p, a) < 10 || distance(p, b) < 10; }};
+  std::vector<Point2> peanut;
+  for (int i = 0; i < 80; ++i) {
+    const double t = 2 * std::numbers::pi * i / 80;
+    peanut.push_back({150 + 28 * std::cos(t), 150 + 12 * std::sin(t) * (0.6 + 0.4 * std::abs(std::cos(t)))});
   }
-  EXPECT_GE(upper, 5);
-  EXPECT_GE(lower, 5);
-  EXPECT_EQ(oracle.collisions, 0u);
+  LevelPrediction below{8, {{peanut, false}}, Point2{178, 150}};
+  SearchMap map = fenced({150, 150}, 45);
+  auto w = level_walk(options(), {below}, &map);
+  walk(w, table);
+  table.expect_clean();
+  ASSERT_EQ(w.contours().size(), 2u);
+  for (const auto& found : w.contours()) EXPECT_TRUE(found.closed);
 }
 
-TEST(ContourFollower, FindsABodyHiddenFromEverySeedLine) {
-  // A small disc at the centre with four discs around it: every seed line
-  // that would reach the centre meets one of the four first, from both
-  // ends (as strands of a knot hide one another). The follower comes down
-  // in the gap between two known contours and finds the fifth.
-  auto five = [](Point2 p) {
-    return disc({150, 150}, 5)(p) || disc({130, 150}, 6)(p) || disc({170, 150}, 6)(p) || disc({150, 130}, 6)(p) ||
-           disc({150, 170}, 6)(p);
-  };
-  Oracle oracle{five};
-  ContourFollower follower(10, options());
-  run(follower, oracle);
-  ASSERT_EQ(follower.contours().size(), 5u);
-  EXPECT_EQ(follower.open_contours(), 0u);
-  bool centre = false;
-  for (const auto& contour : follower.contours())
-    centre = centre || std::fabs(radius_about(contour.front().position, {150, 150}) - 5) < 0.05;
-  EXPECT_TRUE(centre);
-  EXPECT_EQ(oracle.collisions, 0u);
+TEST(LevelWalk, FollowsAPredictedHoleFromInside) {
+  // A lying torus's section: an annulus 10..30 about (150, 150), open from above.
+  const Point2 c{150, 150};
+  Table table{[&](Point2 p, double) {
+    const double r = distance(p, c);
+    return r > 10 && r < 30;
+  }};
+  LevelPrediction below{8, {{circle(c, 29), false}, {circle(c, 11), true}}, Point2{179, 150}};
+  SearchMap map = fenced(c, 45);
+  auto w = level_walk(options(), {below}, &map);
+  walk(w, table);
+  table.expect_clean();
+  ASSERT_EQ(w.contours().size(), 2u);
+  std::size_t holes = 0;
+  for (const auto& found : w.contours()) {
+    EXPECT_TRUE(found.closed);
+    if (found.hole) {
+      ++holes;
+      for (const auto& p : found.points) EXPECT_NEAR(radius_about(p, c), 10, 1e-3);
+    }
+  }
+  EXPECT_EQ(holes, 1u);
 }
 
-TEST(ContourFollower, AnEmptyLevelEndsAfterTheSeedLines) {
-  Oracle oracle{[](Point2) { return false; }};
-  ContourFollower follower(10, options());
-  const Walk walk = run(follower, oracle);
-  EXPECT_TRUE(follower.contours().empty());
-  EXPECT_EQ(walk.probes, 20u);  // 5 lines from each of 4 sides
+TEST(LevelWalk, FindsAHoleNoPredictionGaveFromAbove) {
+  // A block with a 6 mm hole (4 mm in ball-centre space) off its centre.
+  const Point2 hole{158, 143};
+  Table table{[&](Point2 p, double) {
+    return std::abs(p.x - 150) < 20 && std::abs(p.y - 150) < 20 && distance(p, hole) > 2;
+  }};
+  LevelPrediction below{8, {{{{130, 130}, {170, 130}, {170, 170}, {130, 170}}, false}}, Point2{170, 150}};
+  SearchMap map = fenced({150, 150}, 45);
+  auto w = level_walk(options(), {below}, &map);
+  walk(w, table);
+  table.expect_clean();
+  ASSERT_EQ(w.contours().size(), 2u) << describe(w);
+  bool found_hole = false;
+  for (const auto& found : w.contours())
+    if (found.hole) {
+      found_hole = true;
+      EXPECT_EQ(found.found_by, "hole search");
+      for (const auto& p : found.points) EXPECT_NEAR(radius_about(p, hole), 2, 1e-3);
+    }
+  EXPECT_TRUE(found_hole);
+  EXPECT_GT(map.columns(), 0u);  // the columns come down once; the next level reuses them
 }
 
-TEST(ContourFollower, NeverProposesAMoveOutsideTheEnvelope) {
-  // The part touches the envelope's edge: steps that would leave it are skipped.
+TEST(LevelWalk, NeverLeavesTheEnvelope) {
+  // A part against the envelope's edge: the walk clips, never commands outside.
   WalkOptions o = options();
-  o.region_min[0] = 0, o.region_min[1] = 80;
-  o.region_max[0] = 150, o.region_max[1] = 220;
-  Oracle oracle{disc({10, 150}, 30)};  // the oracle checks every waypoint and target
-  ContourFollower follower(10, o);
-  run(follower, oracle);
-  EXPECT_GE(follower.contours().size(), 1u);
-  EXPECT_GT(follower.skipped_moves(), 0u);
+  o.envelope = {{0, 0, 0}, {200, 300, 200}};
+  o.region_max[0] = 200;
+  Table table{disc({196, 150}, 12)};
+  table.envelope = o.envelope;
+  auto w = level_walk(o);
+  walk(w, table);
+  table.expect_clean();
+  ASSERT_GE(w.contours().size(), 1u) << describe(w);
+}
+
+TEST(LevelWalk, ShortensTheApproachWhereTheContourPredictsWell) {
+  const Point2 c{150, 150};
+  Table table{disc(c, 40)};
+  WalkOptions o = options();
+  o.approach = 5;
+  std::size_t short_probes = 0, probes = 0;
+  SearchMap map = fenced(c, 60);
+  auto w = level_walk(o, {{8, {{circle(c, 40), false}}, Point2{190, 150}}}, &map);
+  while (auto step = w.next()) {
+    if (step->probe) {
+      ++probes;
+      if (step->approach < 1.0) ++short_probes;
+    }
+    w.report(table.run(*step));
+  }
+  table.expect_clean();
+  EXPECT_GT(short_probes, probes / 2) << short_probes << " of " << probes;
+}
+
+TEST(LevelWalk, CurvatureSpacingStepsFartherWhereTheContourIsStraighter) {
+  const Point2 c{150, 150};
+  std::size_t points[2] = {0, 0};
+  for (bool curvature : {false, true}) {
+    WalkOptions o = options();
+    o.curvature_spacing = curvature;
+    Table table{disc(c, 40)};
+    SearchMap map = fenced(c, 60);
+    auto w = level_walk(o, {{8, {{circle(c, 40), false}}, Point2{190, 150}}}, &map);
+    walk(w, table);
+    table.expect_clean();
+    ASSERT_EQ(w.contours().size(), 1u);
+    EXPECT_TRUE(w.contours()[0].closed);
+    points[curvature] = w.contours()[0].points.size();
+  }
+  EXPECT_NEAR(static_cast<double>(points[0]), 2 * std::numbers::pi * 40 / 2, 8);
+  EXPECT_LT(points[1], 0.7 * static_cast<double>(points[0]));
+}
+
+TEST(Survey, GrowsTheFencePastAnOverhangAndCertifiesIt) {
+  // A mushroom: a stem of radius 10 up to z = 20, a cap of radius 30 above.
+  const Point2 c{150, 150};
+  Table table{[&](Point2 p, double z) { return z < 20 ? distance(p, c) < 10 : distance(p, c) < 30 && z < 30; }};
+  SearchMap map(2.8);
+  WalkOptions o = options();
+  Survey survey(o, {circle(c, 10)}, 2, 28, {80, 80, 150}, map);
+  std::size_t steps = 0;
+  while (auto step = survey.next()) {
+    survey.report(table.run(*step));
+    ASSERT_LT(++steps, 20000u);
+  }
+  table.expect_clean();
+  ASSERT_TRUE(map.surveyed) << survey.summary().dump();
+  ASSERT_EQ(map.fences.size(), 1u);
+  EXPECT_TRUE(map.fences[0].certified);
+  for (const auto& p : circle(c, 30, 32)) EXPECT_TRUE(map.fences[0].contains(p));
+  EXPECT_GT(survey.summary()["contacts"].get<std::size_t>(), 0u);
+}
+
+TEST(Survey, KeepsSeparateBodiesInSeparateFences) {
+  const Point2 a{110, 150}, b{190, 150};
+  Table table{[&](Point2 p, double) { return distance(p, a) < 10 || distance(p, b) < 10; }};
+  SearchMap map(2.8);
+  Survey survey(options(), {circle(a, 10), circle(b, 10)}, 2, 20, {80, 80, 150}, map);
+  std::size_t steps = 0;
+  while (auto step = survey.next()) {
+    survey.report(table.run(*step));
+    ASSERT_LT(++steps, 20000u);
+  }
+  table.expect_clean();
+  ASSERT_TRUE(map.surveyed);
+  EXPECT_EQ(map.fences.size(), 2u);
+}
+
+TEST(Survey, FailsWhenTheFenceWouldLeaveTheEnvelope) {
+  SearchMap map(2.8);
+  WalkOptions o = options();
+  Survey survey(o, {circle({5, 150}, 4)}, 2, 20, {80, 80, 150}, map);
+  EXPECT_FALSE(survey.next());
+  EXPECT_TRUE(map.survey_failed);
+  EXPECT_FALSE(map.surveyed);
 }
 
 TEST(RadialSweep, OneHitPerRayOnAStarShapedPart) {
-  auto ellipse = [](Point2 p) { return std::pow((p.x - 150) / 40, 2) + std::pow((p.y - 150) / 25, 2) < 1; };
-  Oracle oracle{ellipse};
-  RadialSweep sweep(10, options());
-  const Walk walk = run(sweep, oracle);
-  EXPECT_EQ(sweep.hits().size(), walk.probes);
+  auto ellipse = [](Point2 p, double) { return std::pow((p.x - 150) / 40, 2) + std::pow((p.y - 150) / 25, 2) < 1; };
+  Table table{ellipse};
+  RadialSweep sweep(10, options(), {80, 80, 150});
+  walk(sweep, table);
+  table.expect_clean();
+  EXPECT_EQ(sweep.hits().size(), table.touches);
   for (const auto& h : sweep.hits())
     EXPECT_NEAR(std::pow((h.position.x - 150) / 40, 2) + std::pow((h.position.y - 150) / 25, 2), 1, 1e-3);
   const auto level = assemble_level(sweep.hits(), 10, PlaneFrame{}, {2, 3, 0, 3, true});

@@ -255,8 +255,8 @@ TEST_F(ScanSessionTest, ContourFollowFindsTheHoleOfALyingTorusFromAbove) {
 }
 
 TEST_F(ScanSessionTest, ALevelWhereEveryProbeIsBlockedIsAFaultNotAnEmptyLevel) {
-  // A box wider than the search region: every seed line starts inside it,
-  // so each guarded descent meets its top and no probe gets to probe.
+  // A box wider than the search region: every search line starts inside
+  // it, so each guarded descent meets its top and no step gets anywhere.
   std::string text = config_text(dir_ / "state", 0, "contour-follow");
   const std::string from = "object = \"sphere:20\"";
   text.replace(text.find(from), from.size(), "object = \"box:120,120,40\"");
@@ -265,7 +265,7 @@ TEST_F(ScanSessionTest, ALevelWhereEveryProbeIsBlockedIsAFaultNotAnEmptyLevel) {
   EXPECT_EQ(wait_for({ScanState::fault, ScanState::done}), ScanState::fault);
   const auto status = record_->status();
   EXPECT_NE(status.fault_reason.find("level z=2.000: all"), std::string::npos) << status.fault_reason;
-  EXPECT_NE(status.fault_reason.find("probe moves were blocked"), std::string::npos) << status.fault_reason;
+  EXPECT_NE(status.fault_reason.find("were blocked before they got anywhere"), std::string::npos) << status.fault_reason;
   EXPECT_EQ(status.levels_done, 0);
   ASSERT_TRUE(session_->abort().ok());
   EXPECT_EQ(session_->wait(), ScanState::aborted);
