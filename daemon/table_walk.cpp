@@ -48,7 +48,12 @@ StylusMotion& ScanSession::motion(Run& run) {
 bool ScanSession::recover(Run& run, const drivers::Error& error, std::size_t leg, StepReport& report) {
   auto& stylus = motion(run);
   report = StepReport{StepReport::Kind::refused, leg, {}, {}};
-  if (is_refusal(error)) {
+  // A command refused before it moved (a probe starting in contact, a target
+  // outside the travel, a command rejected) leaves the stylus where it was.
+  // An alarm does not (GRBL's hard limit: the position is lost until homed):
+  // it is counted too, but stays a fault.
+  const bool position_kept = is_refusal(error) && error.code != drivers::DeviceError::alarm;
+  if (position_kept) {
     // Counted (StylusMotion) and warned. The machine did not move: clear its
     // alarm and take the stylus back to where it last stood free, so the
     // walk goes on from there (it skips or retries what was refused).

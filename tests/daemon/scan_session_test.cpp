@@ -5,6 +5,7 @@
 
 #include <boost/asio/executor_work_guard.hpp>
 #include <boost/asio/io_context.hpp>
+#include <boost/asio/post.hpp>
 
 #include <atomic>
 #include <chrono>
@@ -23,6 +24,7 @@
 #include "daemon/journal.hpp"
 #include "daemon/scan_parts.hpp"
 #include "daemon/scan_record.hpp"
+#include "drivers/errors.hpp"
 #include "drivers/sync.hpp"
 #include "protocol/event_hub.hpp"
 #include "reconstruct/mesh_check.hpp"
@@ -74,6 +76,47 @@ noise = 0.0
 seed = 7
 time_scale = )" + std::to_string(time_scale) + "\n");
 }
+
+/// The in-process machine, but its `nth` probe move (a measuring probe or a
+/// guarded move) is answered with `code` without moving, the way a
+/// controller refuses a probe that starts in contact.
+class RefusesOneProbe final : public drivers::Device {
+public:
+  RefusesOneProbe(std::shared_ptr<drivers::Device> inner, boost::asio::any_io_executor executor, std::size_t nth,
+                  drivers::DeviceError code)
+      : inner_(std::move(inner)), executor_(std::move(executor)), nth_(nth), code_(code) {}
+
+  drivers::DeviceInfo info() const override { return inner_->info(); }
+  void open(drivers::Handler<void> done) override { inner_->open(std::move(done)); }
+  void close() override { inner_->close(); }
+  void home(drivers::Handler<drivers::Vec3> done) override { inner_->home(std::move(done)); }
+  void move_to(drivers::Vec3 target, double feed, drivers::Handler<drivers::Vec3> done) override {
+    inner_->move_to(target, feed, std::move(done));
+  }
+  void probe(drivers::Vec3 target, double feed, drivers::Handler<drivers::ProbeOutcome> done) override {
+    if (++probes_ != nth_) return inner_->probe(target, feed, std::move(done));
+    boost::asio::post(executor_, [done = std::move(done), code = code_] {
+      done(drivers::make_error(code, "the probe move starts in contact with the part (refused by the test)"));
+    });
+  }
+  void query_status(drivers::Handler<drivers::DeviceStatus> done) override { inner_->query_status(std::move(done)); }
+  void stop() override { inner_->stop(); }
+  void clear_alarm(drivers::Handler<void> done) override { inner_->clear_alarm(std::move(done)); }
+  void start_stream(std::function<void(const drivers::ArmSample&)> on_sample, drivers::Handler<void> ended) override {
+    inner_->start_stream(std::move(on_sample), std::move(ended));
+  }
+  void stop_stream() override { inner_->stop_stream(); }
+  void machine_time(drivers::Handler<double> done) override { inner_->machine_time(std::move(done)); }
+
+  std::size_t probes() const noexcept { return probes_; }
+
+private:
+  std::shared_ptr<drivers::Device> inner_;
+  boost::asio::any_io_executor executor_;
+  std::size_t nth_;
+  drivers::DeviceError code_;
+  std::atomic<std::size_t> probes_ = 0;
+};
 
 class ScanSessionTest : public ::testing::Test {
 protected:
@@ -267,6 +310,43 @@ TEST_F(ScanSessionTest, ALevelWhereEveryProbeIsBlockedIsAFaultNotAnEmptyLevel) {
   EXPECT_NE(status.fault_reason.find("level z=2.000: all"), std::string::npos) << status.fault_reason;
   EXPECT_NE(status.fault_reason.find("were blocked before they got anywhere"), std::string::npos) << status.fault_reason;
   EXPECT_EQ(status.levels_done, 0);
+  ASSERT_TRUE(session_->abort().ok());
+  EXPECT_EQ(session_->wait(), ScanState::aborted);
+}
+
+TEST_F(ScanSessionTest, ARefusedProbeIsCountedWarnedAndSkippedAndTheScanGoesOn) {
+  // Issue 16: one refused probe (the machine did not move) is skipped from
+  // where the stylus last stood free, with a warning, and counted in
+  // report.json probing.refused_moves; the scan still comes out whole.
+  build(0, "contour-follow");
+  auto refusing = std::make_shared<RefusesOneProbe>(device_, io_.get_executor(), 200,
+                                                    drivers::DeviceError::probe_in_contact);
+  record_ = std::make_shared<ScanRecord>(hub_);
+  session_ = std::make_unique<ScanSession>(
+      config_, ScanSessionParts{refusing, make_walker_factory(config_), make_level_assembler(config_), record_, nullptr});
+  ASSERT_TRUE(session_->start(std::nullopt).ok());
+  ASSERT_EQ(session_->wait(), ScanState::done)
+      << record_->status().fault_reason << ::testing::PrintToString(record_->status().warnings);
+  ASSERT_GT(refusing->probes(), 200u);
+  const auto probing = record_->report()["probing"];
+  EXPECT_EQ(probing["refused_moves"].get<std::uint64_t>(), 1u) << probing.dump();
+  bool warned = false;
+  for (const auto& w : record_->status().warnings) warned |= w.find("the machine refused a move") != std::string::npos;
+  EXPECT_TRUE(warned) << ::testing::PrintToString(record_->status().warnings);
+  expect_closed_skin(0);
+}
+
+TEST_F(ScanSessionTest, AnAlarmOnAProbeIsCountedAndStaysAFault) {
+  // An alarm loses the position (GRBL's hard limit): no skipping past it.
+  build(0, "contour-follow");
+  auto alarming = std::make_shared<RefusesOneProbe>(device_, io_.get_executor(), 200, drivers::DeviceError::alarm);
+  record_ = std::make_shared<ScanRecord>(hub_);
+  session_ = std::make_unique<ScanSession>(
+      config_, ScanSessionParts{alarming, make_walker_factory(config_), make_level_assembler(config_), record_, nullptr});
+  ASSERT_TRUE(session_->start(std::nullopt).ok());
+  EXPECT_EQ(wait_for({ScanState::fault, ScanState::done}), ScanState::fault);
+  EXPECT_NE(record_->status().fault_reason.find("refused by the test"), std::string::npos)
+      << record_->status().fault_reason;
   ASSERT_TRUE(session_->abort().ok());
   EXPECT_EQ(session_->wait(), ScanState::aborted);
 }
