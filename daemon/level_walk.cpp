@@ -35,6 +35,21 @@ double distance_to_polyline(Point2 p, const std::vector<Point2>& points, bool cl
   return best;
 }
 
+/// The certified fence vertex nearest `near` that `usable(vertex, near)` accepts.
+template <class Usable>
+std::optional<Point2> fence_vertex(const SearchMap& map, Point2 near, const Usable& usable) {
+  std::optional<Point2> best;
+  if (!map.surveyed) return best;
+  for (const auto& fence : map.fences) {
+    if (!fence.certified) continue;
+    for (const Point2& v : fence.polygon()) {
+      if (!usable(v, near)) continue;
+      if (!best || distance(v, near) < distance(*best, near)) best = v;
+    }
+  }
+  return best;
+}
+
 }  // namespace
 
 LevelWalk::LevelWalk(const WalkOptions& options, WalkContext context)
@@ -84,6 +99,16 @@ bool LevelWalk::clear(Point2 a, Point2 b) const {
 
 std::vector<Leg> LevelWalk::from_above(Point2 to, bool known_free) const {
   std::vector<Leg> legs;
+  const auto usable = [&](Point2 v, Point2 near) {
+    return o_.envelope.contains(machine(v)) && o_.envelope.contains(above(v)) && clear(v, near);
+  };
+  // Off the level by way of the fence when the stylus stands on it: straight
+  // up from beside a contour meets whatever overhangs it (the bulge of a
+  // part's lower half), and the rise would then go back along the whole
+  // trail; the survey walked the fence's columns at every height.
+  if (on_level(at_))
+    if (const auto v = fence_vertex(map(), plane(at_), usable); v && distance(*v, plane(at_)) > 1e-3)
+      legs.push_back({machine(*v), Leg::Kind::guarded});
   legs.push_back({above(plane(at_)), Leg::Kind::escape});
   legs.push_back({above(to), Leg::Kind::guarded});
   // A descent that meets the part stays just above it (the column it came down is free).
@@ -92,7 +117,27 @@ std::vector<Leg> LevelWalk::from_above(Point2 to, bool known_free) const {
 }
 
 std::vector<Leg> LevelWalk::route(Point2 to) {
-  if (route_failures_ > 0 && route_failures_ < k_route_failures) return from_above(to, false);
+  // After a blocked route: by way of the fence first, then straight down.
+  // Down at the certified fence's vertex nearest `to` with a clear way
+  // across: the survey walked that column at every height of the scan, so
+  // an overhang above the level (the bulge of a part's lower half) does not
+  // stop the descent the way it stops one straight down at `to`.
+  const auto by_fence = [&](Point2 target) {
+    const auto usable = [&](Point2 v, Point2 near) {
+      return o_.envelope.contains(machine(v)) && o_.envelope.contains(above(v)) && clear(v, near);
+    };
+    const auto best = fence_vertex(map(), target, usable);
+    if (!best) return from_above(target, false);
+    std::vector<Leg> legs;
+    if (on_level(at_) && clear(plane(at_), *best))
+      legs.push_back({machine(*best), Leg::Kind::guarded});  // across to the fence on the level
+    else
+      legs = from_above(*best, false);
+    if (distance(*best, target) > 1e-3) legs.push_back({machine(target), Leg::Kind::guarded});
+    return legs;
+  };
+  if (route_failures_ == 1) return by_fence(to);
+  if (route_failures_ > 1 && route_failures_ < k_route_failures) return from_above(to, false);
   const Point2 here = plane(at_);
   double level = z_;
   std::vector<Leg> legs;
@@ -100,9 +145,13 @@ std::vector<Leg> LevelWalk::route(Point2 to) {
     const double gap = level_of(at_) - z_;
     // From the level below (the walk before this one): across there, where
     // its contours are known, then up at the target, which lies outside
-    // them; from anywhere else, over the top.
+    // them. From above (on top of the part after the hole descents, or at
+    // clearance): by way of the fence, since what stands above this level
+    // may overhang the target.
     if (gap < 0 && -gap <= 2.5 * o_.level_spacing + 1e-6) {
       level = level_of(at_);
+    } else if (gap > 0) {
+      return by_fence(to);
     } else {
       return from_above(to, false);
     }
