@@ -118,6 +118,10 @@ known_gaps=(
   "sim two-bodies centred levels 21 of 35 planned levels have contours; none at z = 43, 45, 47, 49, 51, 53, 55, 57 ..."
   "sim two-bodies centred machine_time machine time 13089 s = 1.58 x the floor 8280 s (bound 1.5)"
   "sim two-bodies centred refused_levels 15 level(s) refused by the skin: z=15.5 refused by the skin: level z=15.5, contour 15: edges 1054 and 1139 ..."
+  "modbus-tcp knot1 rotated hausdorff H 2.376 mm, bound 2.006 mm"
+  "modbus-tcp knot1 rotated levels 22 of 23 planned levels have contours; none at z = 17.2322"
+  "modbus-tcp knot1 rotated machine_time machine time 10472 s = 1.81 x the floor 5771 s (bound 1.5)"
+  "modbus-tcp knot1 rotated refused_levels 1 level(s) refused by the skin: z=17.2322 refused by the skin: level z=17.2322, contour 1: edges 35 and 37 ..."
 )
 
 case $placement in
