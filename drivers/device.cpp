@@ -23,4 +23,8 @@ void Device::scan_contour(const ContourScanRequest&, Handler<std::vector<ScanPoi
   });
 }
 
+void Device::machine_time(Handler<double> done) {
+  done(make_error(DeviceError::unsupported, "this machine keeps no clock of its own: its time is the wall clock's"));
+}
+
 }  // namespace lamina::drivers

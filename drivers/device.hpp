@@ -130,6 +130,12 @@ public:
   /// first, ending back near it. A motion operation. The default completes
   /// with DeviceError::unsupported (through query_status, so never inline).
   virtual void scan_contour(const ContourScanRequest& request, Handler<std::vector<ScanPoint>> done);
+  /// The machine's own clock, s since it started, for a device that keeps
+  /// one (a simulated machine, whose time may run faster than real time or
+  /// not wait at all). A real machine's time is the wall clock's: such a
+  /// driver keeps this default, which answers unsupported at once (the one
+  /// operation allowed to complete inline), and the caller measures wall time.
+  virtual void machine_time(Handler<double> done);
 };
 
 }  // namespace lamina::drivers

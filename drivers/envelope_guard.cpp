@@ -48,4 +48,6 @@ void EnvelopeGuard::scan_contour(const ContourScanRequest& request, Handler<std:
   inner_->scan_contour(request, std::move(done));
 }
 
+void EnvelopeGuard::machine_time(Handler<double> done) { inner_->machine_time(std::move(done)); }
+
 }  // namespace lamina::drivers

@@ -33,6 +33,7 @@ public:
   /// outside_envelope when the scan's start lies outside; else delegated
   /// (the inner driver bounds the scan itself).
   void scan_contour(const ContourScanRequest& request, Handler<std::vector<ScanPoint>> done) override;
+  void machine_time(Handler<double> done) override;  ///< the wrapped device's clock
 
   const Envelope& envelope() const noexcept { return envelope_; }
   /// The driver it guards (for what the Device interface does not reach).
