@@ -9,6 +9,7 @@ lamina_add_library(lamina_reconstruct
     contour_file.cpp
     slice.cpp
     segment_index.cpp
+    containment.cpp
     contour.cpp
     forest.cpp
     level.cpp

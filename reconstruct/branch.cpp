@@ -16,6 +16,15 @@
 namespace lamina::reconstruct {
 namespace {
 
+Point2 on_grid(const Point2& p) { return {to_float_grid(p.x), to_float_grid(p.y)}; }
+
+// A height strictly between `low` and `high` on the float32 grid, when the
+// grid has one there; else `z` as it is.
+double grid_height(double z, double low, double high) {
+  const double rounded = to_float_grid(z);
+  return low < rounded && rounded < high ? rounded : z;
+}
+
 // Vertices of the overlay at mid-slab, one per distinct position.
 class MidVertices {
  public:
@@ -390,14 +399,23 @@ BranchResult build_branch(const Level& lower, const std::vector<std::size_t>& lo
                           const std::vector<std::size_t>& upper_contours, const std::vector<std::uint32_t>& upper_base,
                           SlabMesh& out, const BranchOptions& options) {
   BranchResult result;
-  const double z_mid = 0.5 * (lower.z + upper.z);
+  // Mid-slab and every point made here on the float32 grid, like the levels
+  // (see Skin): what the skin checks is what a PLY or STL file holds.
+  const double z_mid = grid_height(0.5 * (lower.z + upper.z), lower.z, upper.z);
   MidVertices mid;
   // Segments of both sides; `contour` indexes the group's list.
   std::vector<Segment> a, b;
+  auto at_mid = [](const std::vector<Point2>& points, const std::vector<Point2>& shifts, std::size_t k) {
+    if (shifts.empty() || (shifts[k].x == 0 && shifts[k].y == 0)) return points;
+    std::vector<Point2> moved(points);
+    for (Point2& p : moved) p = on_grid({p.x + shifts[k].x, p.y + shifts[k].y});
+    return moved;
+  };
   for (std::size_t k = 0; k < lower_contours.size(); ++k)
-    append_segments(lower.contours[lower_contours[k]].points, static_cast<std::uint32_t>(k), a);
+    append_segments(at_mid(lower.contours[lower_contours[k]].points, options.lower_shift, k), static_cast<std::uint32_t>(k), a);
   for (std::size_t k = 0; k < upper_contours.size(); ++k)
-    append_segments(upper.contours[upper_contours[k]].points, static_cast<std::uint32_t>(k), b);
+    append_segments(at_mid(upper.contours[upper_contours[k]].points, options.upper_shift, k), static_cast<std::uint32_t>(k), b);
+  const bool shifted = !options.lower_shift.empty() || !options.upper_shift.empty();
   for (const Segment& s : a) mid.at(s.a);
   for (const Segment& s : b) mid.at(s.a);
   std::vector<std::vector<Insertion>> a_insert(a.size()), b_insert(b.size());
@@ -407,7 +425,7 @@ BranchResult build_branch(const Level& lower, const std::vector<std::size_t>& lo
     const SegmentRelation relation = relate(s.a, s.b, t.a, t.b);
     if (relation == SegmentRelation::kDisjoint) continue;
     if (relation == SegmentRelation::kCross) {
-      const Point2 p = crossing_point(s.a, s.b, t.a, t.b);
+      const Point2 p = on_grid(crossing_point(s.a, s.b, t.a, t.b));
       const std::uint32_t id = mid.at(p);
       a_insert[i].push_back({parameter(s.a, s.b, p), id});
       b_insert[j].push_back({parameter(t.a, t.b, p), id});
@@ -464,17 +482,43 @@ BranchResult build_branch(const Level& lower, const std::vector<std::size_t>& lo
   result.upper_only_area = caps.area[2];
   result.common_area = caps.area[3];
   result.added_vertices = caps.added_vertices;
+  // Where the triangulation split a loop edge (chains that cross once
+  // their crossing points are rounded, walls that nearly coincide), the
+  // points go into the chains too: walls and shelves share every edge.
+  for (const Point2& p : caps.added_points) mid.points().push_back(on_grid(p));
+  auto refine = [&](Chains& chains, std::size_t first_loop) {
+    for (std::size_t k = 0; k < chains.size(); ++k) {
+      const auto& inserted = caps.inserted[first_loop + k];
+      std::size_t edge = 0;  // loop edge index: chain j's edges follow each other
+      for (auto& chain : chains[k]) {
+        std::vector<std::uint32_t> refined{chain.front()};
+        for (std::size_t j = 0; j + 1 < chain.size(); ++j, ++edge) {
+          for (std::uint32_t id : inserted[edge]) refined.push_back(id);
+          refined.push_back(chain[j + 1]);
+        }
+        chain = std::move(refined);
+      }
+    }
+  };
+  Chains a_refined = a_chains, b_refined = b_chains;
+  if (caps.added_vertices > 0 || std::any_of(caps.inserted.begin(), caps.inserted.end(), [](const auto& loop) {
+        return std::any_of(loop.begin(), loop.end(), [](const auto& edge) { return !edge.empty(); });
+      })) {
+    refine(a_refined, 0);
+    refine(b_refined, a_chains.size());
+  }
 
   const std::size_t first_triangle = out.triangles.size();
   const std::uint32_t own_base = static_cast<std::uint32_t>(out.vertices.size());
   for (const Point2& p : mid.points()) out.vertices.push_back({p.x, p.y, z_mid});
-  const Step step{lower_contours, lower_base, upper_contours, upper_base, a_chains, b_chains, caps, own_base};
+  const Step step{lower_contours, lower_base, upper_contours, upper_base, a_refined, b_refined, caps, own_base};
   emit_step(step, nullptr, out);
-  if (!options.euler || euler_characteristic(out, first_triangle) == *options.euler || caps.added_vertices > 0)
+  if (!options.euler || euler_characteristic(out, first_triangle) == *options.euler || caps.added_vertices > 0 || shifted)
     return result;
   const double gap = options.gap_fraction * (upper.z - lower.z);
+  const double z_below = grid_height(z_mid - 0.5 * gap, lower.z, z_mid), z_above = grid_height(z_mid + 0.5 * gap, z_mid, upper.z);
   std::optional<Gap> separation = choose_gap(lower, lower_contours, upper, upper_contours, caps, mid.points(),
-                                             z_mid - 0.5 * gap, z_mid + 0.5 * gap, out);
+                                             z_below, z_above, out);
   if (!separation) return result;
   out.triangles.resize(first_triangle);
   if (emit_step(step, &*separation, out) && euler_characteristic(out, first_triangle) == *options.euler &&

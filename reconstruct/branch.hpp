@@ -62,6 +62,11 @@ struct BranchOptions {
   /// plain step, unchecked.
   std::optional<long> euler;
   double gap_fraction = 0.25;  ///< height of a separating gap, of the spacing
+  /// Per entry of lower_contours / upper_contours (empty: none): where its
+  /// points are moved at mid-slab, mm. A joined piece (correspondence.hpp)
+  /// reaches the piece it joins this way: its walls lean from its level to
+  /// the moved copy. No gap is separated in a group with a shift.
+  std::vector<Point2> lower_shift, upper_shift;
 };
 
 /// V - E + F of out's triangles from `first_triangle` on (an annulus: 0).

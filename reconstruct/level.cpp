@@ -36,16 +36,54 @@ std::size_t Level::point_count() const noexcept {
   return n;
 }
 
+namespace {
+
+RawLevel rounded_to_float(const RawLevel& raw) {
+  RawLevel rounded = raw;
+  rounded.z = to_float_grid(raw.z);
+  for (RawContour& c : rounded.contours)
+    for (Point2& p : c.points) p = {to_float_grid(p.x), to_float_grid(p.y)};
+  return rounded;
+}
+
+bool float_exact(const CleanLevel& level) {
+  if (!on_float_grid(level.z)) return false;
+  for (const Contour& c : level.contours)
+    for (const Point2& p : c.points)
+      if (!on_float_grid(p.x) || !on_float_grid(p.y)) return false;
+  return true;
+}
+
+}  // namespace
+
 Result<Level> prepare_level(const RawLevel& raw, const LevelOptions& options) {
-  Result<CleanLevel> clean = clean_level(raw, options.contour);
+  Result<CleanLevel> clean = options.float_grid ? clean_level(rounded_to_float(raw), options.contour)
+                                                : clean_level(raw, options.contour);
+  bool kept_in_double = false;
+  if (!clean && options.float_grid) {
+    // Rounding to float32 broke the level (two contours closer than its
+    // resolution now touch): keep it as given, if it is valid so.
+    clean = clean_level(raw, options.contour);
+    if (!clean) return clean.error();
+    kept_in_double = true;
+  }
   if (!clean) return clean.error();
   Level level;
+  level.float_exact = float_exact(clean.value());
   level.z = clean.value().z;
   level.source_line = clean.value().source_line;
   level.contours = std::move(clean.value().contours);
   level.repairs = clean.value().repairs;
   level.forest = build_forest(level.contours);
   char buffer[256];
+  if (kept_in_double) {
+    std::snprintf(buffer, sizeof buffer,
+                  "level z=%.9g: its contours come closer than float32 resolution (rounded, they would touch or cross): "
+                  "kept in double precision; PLY files are then written in double, STL only if its rounding "
+                  "keeps the mesh valid",
+                  level.z);
+    level.warnings.push_back({WarningKind::kNumeric, level.z, SuggestedAction::kNone, level.z, buffer});
+  }
   if (level.repairs.total() > 0) {
     std::snprintf(buffer, sizeof buffer,
                   "level z=%.6g: cleaning removed %zu duplicate, %zu collinear and %zu spike points", level.z,

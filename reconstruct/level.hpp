@@ -14,6 +14,10 @@ namespace lamina::reconstruct {
 struct LevelOptions {
   ContourOptions contour;
   double thin_wall_mm = 0.05;  ///< walls closer than this are reported as thin
+  /// Round z and every point to the nearest float32 first (what PLY and STL
+  /// store). A level whose rounded contours would cross or touch where the
+  /// given ones do not is kept as given, with a warning (Level::float_exact).
+  bool float_grid = true;
 };
 
 struct Level {
@@ -23,6 +27,9 @@ struct Level {
   Forest forest;
   ContourRepairs repairs;
   std::vector<Warning> warnings;
+  /// Its coordinates are float32 numbers (LevelOptions::float_grid), so the
+  /// skin's checks hold for PLY and STL files as written.
+  bool float_exact = false;
   std::size_t point_count() const noexcept;
 };
 

@@ -18,6 +18,7 @@
 #include <CGAL/Polygon_set_2.h>
 #include <CGAL/Polygon_with_holes_2.h>
 
+#include "reconstruct/containment.hpp"
 #include "reconstruct/polygon_util.hpp"
 #include "reconstruct/segment_index.hpp"
 
@@ -106,10 +107,16 @@ std::optional<double> overlay_intersection_area(const std::vector<Region>& first
     cuts_b[j].push_back({param(sb[j], p), p});
   }
   const Point2 origin = first.empty() || first[0].outer.empty() ? Point2{} : first[0].outer[0];
-  auto inside = [](const Point2& p, const std::vector<std::vector<Point2>>& loops) {
-    bool in = false;
-    for (const auto& loop : loops) in = in != point_in_polygon(p, loop);
-    return in;
+  // Even-odd over all loops of the other side, through one strip structure
+  // per side: linear in the points however many loops there are.
+  auto pointers = [](const std::vector<std::vector<Point2>>& loops) {
+    std::vector<const std::vector<Point2>*> out;
+    for (const auto& loop : loops) out.push_back(&loop);
+    return out;
+  };
+  const LoopContainment in_a(pointers(loops_a)), in_b(pointers(loops_b));
+  auto inside = [&](const Point2& p, const std::vector<std::vector<Point2>>& loops) {
+    return (&loops == &loops_a ? in_a : in_b).inside_odd(p);
   };
   // Sum over the loops of one side of the pieces inside the other side.
   auto sum = [&](const std::vector<std::vector<Point2>>& loops, const std::vector<Segment>& segments,
@@ -151,7 +158,25 @@ Likeness measure_pair(const std::vector<Region>& first, const std::vector<Region
     result.second_only_area = b.area;
     return result;
   }
-  if (const auto fast = overlay_intersection_area(first, second, dx, dy)) {
+  // Boundaries that touch or run together (vertical faces of a part give
+  // the same points on both levels) are not in general position: `second`
+  // is moved by a tiny generic offset, which changes the area by about the
+  // perimeter times the offset (1e-12 of the parts' size, more only if that
+  // is still degenerate: far below what the IoU is used for), and the
+  // overlay is tried again. CGAL's booleans decide
+  // only if that fails too.
+  std::optional<double> fast = overlay_intersection_area(first, second, dx, dy);
+  if (!fast) {
+    BoundingBox both = box_of(first);
+    both.add(shifted);
+    const double size = std::max({both.x1 - both.x0, both.y1 - both.y0, 1e-300});
+    for (double scale : {1e-12, 1e-9, 1e-7}) {
+      fast = overlay_intersection_area(first, second, dx + scale * size * 0.7548776662466927,
+                                       dy + scale * size * 0.5698402909980532);
+      if (fast) break;
+    }
+  }
+  if (fast) {
     result.intersection_area = *fast;
   } else {
     const PolygonSet sa = to_set(first), sb = to_set(second, dx, dy);

@@ -109,8 +109,10 @@ int run(const Options& options) {
   }
   timings.write_ms = milliseconds_since(t);
 
+  // The slabs were checked for self-intersections as they were built: the
+  // mesh is not tested again pair by pair (see check_skin).
   t = Clock::now();
-  const rc::MeshCheck check = rc::check_mesh(result.value().mesh);
+  const rc::MeshCheck check = rc::check_skin(result.value().mesh, result.value().report);
   timings.check_ms = milliseconds_since(t);
 
   if (!options.report.empty()) {

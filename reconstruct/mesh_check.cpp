@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <initializer_list>
 #include <limits>
+#include <memory>
 #include <numeric>
 #include <stdexcept>
 #include <string>
@@ -29,24 +30,28 @@ using Triangle = std::array<std::uint32_t, 3>;
 
 CgalPoint to_cgal(const Point3& p) { return {p.x, p.y, p.z}; }
 
+// 32-bit entries, written once by iota (not zeroed first): a mesh's union
+// finds are a few MB, and their memory traffic was most of a check.
 class UnionFind {
  public:
-  explicit UnionFind(std::size_t n) : parent_(n) { std::iota(parent_.begin(), parent_.end(), std::size_t{0}); }
-  std::size_t find(std::size_t i) {
+  explicit UnionFind(std::size_t n) : parent_(new std::uint32_t[n]) {
+    std::iota(parent_.get(), parent_.get() + n, std::uint32_t{0});
+  }
+  std::uint32_t find(std::uint32_t i) {
     while (parent_[i] != i) {
       parent_[i] = parent_[parent_[i]];  // path halving
       i = parent_[i];
     }
     return i;
   }
-  void unite(std::size_t a, std::size_t b) {
+  void unite(std::uint32_t a, std::uint32_t b) {
     a = find(a);
     b = find(b);
     if (a != b) parent_[std::max(a, b)] = std::min(a, b);
   }
 
  private:
-  std::vector<std::size_t> parent_;
+  std::unique_ptr<std::uint32_t[]> parent_;
 };
 
 bool has_repeated_index(const Triangle& t) { return t[0] == t[1] || t[1] == t[2] || t[0] == t[2]; }
@@ -366,7 +371,9 @@ bool usable_triangle(const TriangleMesh& mesh, std::uint32_t t) {
 
 }  // namespace
 
-MeshCheck check_mesh(const TriangleMesh& mesh) {
+namespace {
+
+MeshCheck run_check(const TriangleMesh& mesh, bool self_intersections) {
   MeshCheck check;
   const std::size_t vertex_count = mesh.vertices.size();
   const std::size_t triangle_count = mesh.triangles.size();
@@ -437,24 +444,26 @@ MeshCheck check_mesh(const TriangleMesh& mesh) {
     begin = end;
   }
 
-  // A vertex is manifold when its corners form one fan (one class).
-  std::vector<std::pair<std::uint32_t, std::size_t>> vertex_fans;
-  vertex_fans.reserve(3 * triangle_count);
-  std::vector<bool> referenced(vertex_count, false);
+  // A vertex is manifold when its corners form one fan (one class): each
+  // vertex keeps the first fan it is seen in, and counts once if another
+  // shows up.
+  constexpr std::uint32_t k_no_fan = std::numeric_limits<std::uint32_t>::max();
+  std::vector<std::uint32_t> fan_of(vertex_count, k_no_fan);
+  std::vector<bool> referenced(vertex_count, false), two_fans(vertex_count, false);
   for (std::uint32_t t = 0; t < triangle_count; ++t) {
     if (!combinatorial[t]) continue;
     for (std::uint32_t c = 0; c < 3; ++c) {
       const std::uint32_t v = mesh.triangles[t][c];
       referenced[v] = true;
-      vertex_fans.emplace_back(v, corners_joined.find(3 * std::size_t{t} + c));
+      const std::uint32_t fan = corners_joined.find(3 * t + c);
+      if (fan_of[v] == k_no_fan) {
+        fan_of[v] = fan;
+      } else if (fan_of[v] != fan && !two_fans[v]) {
+        two_fans[v] = true;
+        ++check.non_manifold_vertices;
+      }
     }
   }
-  std::sort(vertex_fans.begin(), vertex_fans.end());
-  vertex_fans.erase(std::unique(vertex_fans.begin(), vertex_fans.end()), vertex_fans.end());
-  for (std::size_t i = 1; i < vertex_fans.size(); ++i)
-    if (vertex_fans[i].first == vertex_fans[i - 1].first &&
-        (i < 2 || vertex_fans[i - 2].first != vertex_fans[i].first))
-      ++check.non_manifold_vertices;
 
   for (std::size_t v = 0; v < vertex_count; ++v)
     if (on_boundary[v] && boundary_joined.find(v) == v) ++check.boundary_loops;
@@ -506,9 +515,10 @@ MeshCheck check_mesh(const TriangleMesh& mesh) {
     if (combinatorial[t]) component_volume[component_of[t]] += six_volume / 6.0;
   }
 
-  for_each_self_intersection(
-      mesh, [&](std::uint32_t t) { return static_cast<bool>(usable[t]); },
-      [&](std::uint32_t, std::uint32_t) { ++check.self_intersections; });
+  if (self_intersections)
+    for_each_self_intersection(
+        mesh, [&](std::uint32_t t) { return static_cast<bool>(usable[t]); },
+        [&](std::uint32_t, std::uint32_t) { ++check.self_intersections; });
   check.closed = combinatorial_count > 0 && check.boundary_edges == 0;
   check.manifold = check.non_manifold_edges == 0 && check.non_manifold_vertices == 0;
   check.oriented = check.oriented && check.manifold;
@@ -528,10 +538,17 @@ MeshCheck check_mesh(const TriangleMesh& mesh) {
   return check;
 }
 
+}  // namespace
+
+MeshCheck check_mesh(const TriangleMesh& mesh) { return run_check(mesh, true); }
+
+MeshCheck check_mesh_topology(const TriangleMesh& mesh) { return run_check(mesh, false); }
+
 namespace {
 
 std::vector<std::pair<std::uint32_t, std::uint32_t>> intersecting_pairs(const TriangleMesh& mesh,
-                                                                        const std::vector<bool>* among) {
+                                                                        const std::vector<bool>* among,
+                                                                        const std::vector<std::uint32_t>* sheet = nullptr) {
   for (const auto& t : mesh.triangles)
     for (std::uint32_t v : t)
       if (v >= mesh.vertices.size())
@@ -539,10 +556,13 @@ std::vector<std::pair<std::uint32_t, std::uint32_t>> intersecting_pairs(const Tr
                                     std::to_string(mesh.vertices.size()));
   if (among != nullptr && among->size() != mesh.triangles.size())
     throw std::invalid_argument("intersecting_triangles: one flag per triangle");
+  if (sheet != nullptr && sheet->size() != mesh.triangles.size())
+    throw std::invalid_argument("intersecting_triangles: one sheet per triangle");
   std::vector<std::pair<std::uint32_t, std::uint32_t>> pairs;
-  for_each_self_intersection(
-      mesh, [&](std::uint32_t t) { return usable_triangle(mesh, t); },
-      [&](std::uint32_t a, std::uint32_t b) { pairs.emplace_back(std::min(a, b), std::max(a, b)); }, among);
+  for_each_box_pair(mesh, [&](std::uint32_t t) { return usable_triangle(mesh, t); }, among, [&](std::uint32_t a, std::uint32_t b) {
+    if (sheet != nullptr && (*sheet)[a] != 0 && (*sheet)[a] == (*sheet)[b]) return;  // one sheet known not to cross itself
+    if (faces_intersect(mesh, mesh.triangles[a], mesh.triangles[b])) pairs.emplace_back(std::min(a, b), std::max(a, b));
+  });
   std::sort(pairs.begin(), pairs.end());
   return pairs;
 }
@@ -556,6 +576,12 @@ std::vector<std::pair<std::uint32_t, std::uint32_t>> intersecting_triangles(cons
 std::vector<std::pair<std::uint32_t, std::uint32_t>> intersecting_triangles(const TriangleMesh& mesh,
                                                                             const std::vector<bool>& among) {
   return intersecting_pairs(mesh, &among);
+}
+
+std::vector<std::pair<std::uint32_t, std::uint32_t>> intersecting_triangles(const TriangleMesh& mesh,
+                                                                            const std::vector<bool>& among,
+                                                                            const std::vector<std::uint32_t>& sheet) {
+  return intersecting_pairs(mesh, &among, &sheet);
 }
 
 double hausdorff_distance(const TriangleMesh& a, const TriangleMesh& b, double precision_mm) {

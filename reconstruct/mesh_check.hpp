@@ -34,6 +34,12 @@ struct MeshCheck {
 /// Computes every field above. Uses CGAL inside for self-intersections.
 MeshCheck check_mesh(const TriangleMesh& mesh);
 
+/// Every field but self_intersections (left 0): the counts, orientation,
+/// components, volume and topology, O(n log n) without the pairwise test
+/// of triangles. For a skin, check_skin (skin.hpp) adds the self-
+/// intersections its slabs counted as they were built.
+MeshCheck check_mesh_topology(const TriangleMesh& mesh);
+
 /// The pairs (i < j) of triangles that intersect other than along what they
 /// share: the pairs MeshCheck::self_intersections counts (degenerate
 /// triangles left out). Works on any soup, manifold or not; O(n log n) in
@@ -43,6 +49,12 @@ std::vector<std::pair<std::uint32_t, std::uint32_t>> intersecting_triangles(cons
 /// (one flag per triangle): the others are not tested against each other.
 std::vector<std::pair<std::uint32_t, std::uint32_t>> intersecting_triangles(const TriangleMesh& mesh,
                                                                             const std::vector<bool>& among);
+/// The same, but two triangles with the same nonzero `sheet` (one label
+/// per triangle) are not tested against each other: a sheet the caller has
+/// shown cannot cross itself (a tube, see skin.cpp's tube_cannot_cross).
+std::vector<std::pair<std::uint32_t, std::uint32_t>> intersecting_triangles(const TriangleMesh& mesh,
+                                                                            const std::vector<bool>& among,
+                                                                            const std::vector<std::uint32_t>& sheet);
 
 /// Symmetric Hausdorff distance between two meshes, mm, sampled densely
 /// enough to be within `precision_mm` of the true value.

@@ -19,6 +19,8 @@
 #include <CGAL/IO/PLY.h>
 #include <CGAL/IO/STL.h>
 
+#include "reconstruct/mesh_check.hpp"
+
 namespace lamina::reconstruct {
 namespace {
 
@@ -90,25 +92,39 @@ std::string encode_obj(const TriangleMesh& mesh) {
   return out;
 }
 
+bool float_exact(const TriangleMesh& mesh) {
+  return std::all_of(mesh.vertices.begin(), mesh.vertices.end(),
+                     [](const Point3& v) { return on_float_grid(v.x) && on_float_grid(v.y) && on_float_grid(v.z); });
+}
+
 std::string encode_ply(const TriangleMesh& mesh) {
-  std::string out =
-      "ply\nformat binary_little_endian 1.0\ncomment lamina skin, mm\nelement vertex " +
-      std::to_string(mesh.vertices.size()) +
-      "\nproperty float x\nproperty float y\nproperty float z\nelement face " + std::to_string(mesh.triangles.size()) +
-      "\nproperty list uchar int vertex_indices\nend_header\n";
+  // float32 holds a skin's coordinates exactly (see Skin); any other mesh
+  // is written in double, so that the file holds what was checked.
+  const bool as_float = float_exact(mesh);
+  const char* type = as_float ? "float" : "double";
+  std::string out = "ply\nformat binary_little_endian 1.0\ncomment lamina skin, mm\nelement vertex " +
+                    std::to_string(mesh.vertices.size()) + "\nproperty " + type + " x\nproperty " + type +
+                    " y\nproperty " + type + " z\nelement face " + std::to_string(mesh.triangles.size()) +
+                    "\nproperty list uchar int vertex_indices\nend_header\n";
   // The body is sized once and written in place (appending value by value
   // cost a capacity check each).
   const std::size_t header = out.size();
-  out.resize(header + 12 * mesh.vertices.size() + 13 * mesh.triangles.size());
+  out.resize(header + (as_float ? 12 : 24) * mesh.vertices.size() + 13 * mesh.triangles.size());
   char* at = out.data() + header;
   const auto put = [&at](auto value) {
     std::memcpy(at, &value, sizeof value);
     at += sizeof value;
   };
   for (const auto& v : mesh.vertices) {
-    put(static_cast<float>(v.x));
-    put(static_cast<float>(v.y));
-    put(static_cast<float>(v.z));
+    if (as_float) {
+      put(static_cast<float>(v.x));
+      put(static_cast<float>(v.y));
+      put(static_cast<float>(v.z));
+    } else {
+      put(v.x);
+      put(v.y);
+      put(v.z);
+    }
   }
   for (const auto& t : mesh.triangles) {
     put(std::uint8_t{3});
@@ -118,6 +134,25 @@ std::string encode_ply(const TriangleMesh& mesh) {
 }
 
 std::string encode_stl(const TriangleMesh& mesh) {
+  // STL holds float32 only. A mesh off that grid (a level kept in double,
+  // see LevelOptions::float_grid) is written only if its rounding keeps
+  // what the mesh had: closed, manifold, outward, no self-intersection.
+  if (!float_exact(mesh)) {
+    const MeshCheck before = check_mesh(mesh);
+    TriangleMesh rounded = mesh;
+    for (Point3& v : rounded.vertices) v = {to_float_grid(v.x), to_float_grid(v.y), to_float_grid(v.z)};
+    const MeshCheck after = check_mesh(rounded);
+    const bool kept = (after.closed || !before.closed) && (after.manifold || !before.manifold) &&
+                      (after.outward || !before.outward) && after.self_intersections <= before.self_intersections &&
+                      after.degenerate_triangles <= before.degenerate_triangles;
+    if (!kept)
+      throw MeshIoError("mesh: rounded to STL's float32, the mesh would " +
+                        std::string(after.self_intersections > before.self_intersections ? "intersect itself"
+                                    : !after.closed || !after.manifold             ? "no longer be a closed manifold"
+                                    : !after.outward                               ? "no longer face outwards"
+                                                                                   : "get degenerate triangles") +
+                        " (parts closer than float32 resolution): write a PLY, which keeps double precision");
+  }
   std::string out(80, ' ');
   const char title[] = "lamina skin, mm";  // must not start with "solid": readers would take it for ASCII
   std::memcpy(out.data(), title, sizeof title - 1);

@@ -31,8 +31,11 @@ class MeshIoError : public std::runtime_error {
 };
 
 /// The bytes of a mesh file in the given format (what the HTTP API serves).
-/// PLY and STL store coordinates as 32-bit floats; OFF and OBJ print doubles
-/// in the shortest form that reads back exactly.
+/// PLY and STL store coordinates as 32-bit floats, which hold a skin's
+/// exactly (see Skin); a mesh with any other coordinate is written as a PLY
+/// of doubles, and as an STL only when rounding it keeps it closed,
+/// manifold, outward and free of self-intersections (else MeshIoError).
+/// OFF and OBJ print doubles in the shortest form that reads back exactly.
 std::string encode_mesh(const TriangleMesh& mesh, MeshFormat format);
 
 /// Writes the mesh in the format its extension names. Throws MeshIoError.

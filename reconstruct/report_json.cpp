@@ -44,12 +44,15 @@ json level_json(const LevelReport& level) {
 
 json slab_json(std::size_t index, const SlabReport& slab) {
   json transitions = json::array();
-  for (const Transition& t : slab.transitions)
-    transitions.push_back({{"kind", to_string(t.kind)},
-                           {"lower_contours", t.lower_contours},
-                           {"upper_contours", t.upper_contours},
-                           {"ambiguous", t.ambiguous},
-                           {"iou", t.iou}});
+  for (const Transition& t : slab.transitions) {
+    json transition{{"kind", to_string(t.kind)},
+                    {"lower_contours", t.lower_contours},
+                    {"upper_contours", t.upper_contours},
+                    {"ambiguous", t.ambiguous},
+                    {"iou", t.iou}};
+    if (t.joined) transition["joined"] = {{"gap_mm", t.join_gap_mm}};
+    transitions.push_back(std::move(transition));
+  }
   return {{"index", index},
           {"lower_z", slab.lower_z},
           {"upper_z", slab.upper_z},

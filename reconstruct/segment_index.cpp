@@ -139,6 +139,33 @@ std::vector<std::pair<std::uint32_t, std::uint32_t>> near_pairs(const std::vecto
   return pairs;
 }
 
+std::vector<std::pair<std::uint32_t, std::uint32_t>> overlapping_boxes(const std::vector<PlanBox>& first,
+                                                                       const std::vector<PlanBox>& second) {
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> pairs;
+  if (first.empty() || second.empty()) return pairs;
+  std::vector<Box> boxes;
+  boxes.reserve(first.size() + second.size());
+  for (const PlanBox& b : first) boxes.push_back({b.x0, b.y0, b.x1, b.y1});
+  for (const PlanBox& b : second) boxes.push_back({b.x0, b.y0, b.x1, b.y1});
+  const auto split = static_cast<std::uint32_t>(first.size());
+  Grid grid(boxes);
+  grid.for_pairs([&](std::uint32_t i, std::uint32_t j) {
+    if (i < split && j >= split) pairs.emplace_back(i, j - split);
+  });
+  return pairs;
+}
+
+std::vector<std::pair<std::uint32_t, std::uint32_t>> overlapping_boxes(const std::vector<PlanBox>& boxes) {
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> pairs;
+  if (boxes.size() < 2) return pairs;
+  std::vector<Box> grid_boxes;
+  grid_boxes.reserve(boxes.size());
+  for (const PlanBox& b : boxes) grid_boxes.push_back({b.x0, b.y0, b.x1, b.y1});
+  Grid grid(grid_boxes);
+  grid.for_pairs([&](std::uint32_t i, std::uint32_t j) { pairs.emplace_back(i, j); });
+  return pairs;
+}
+
 int orientation(const Point2& p, const Point2& q, const Point2& r) {
   // Two equal points are collinear with any third: the common case of
   // adjacent edges sharing a vertex, which no floating-point filter can

@@ -28,6 +28,18 @@ std::vector<std::pair<std::uint32_t, std::uint32_t>> near_pairs(const std::vecto
                                                                 const std::vector<Segment>& second,
                                                                 double margin_mm);
 
+/// An axis-aligned box in plan, mm.
+struct PlanBox {
+  double x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+};
+
+/// Pairs (i in first, j in second) of boxes that overlap (closed). Each once;
+/// expected O(n + pairs) for boxes of similar sizes.
+std::vector<std::pair<std::uint32_t, std::uint32_t>> overlapping_boxes(const std::vector<PlanBox>& first,
+                                                                       const std::vector<PlanBox>& second);
+/// Pairs (i < j) of boxes of one set that overlap.
+std::vector<std::pair<std::uint32_t, std::uint32_t>> overlapping_boxes(const std::vector<PlanBox>& boxes);
+
 enum class SegmentRelation {
   kDisjoint,
   kCross,      ///< interiors cross at one point

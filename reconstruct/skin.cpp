@@ -25,6 +25,7 @@
 #include "reconstruct/correspondence.hpp"
 #include "reconstruct/mesh_check.hpp"
 #include "reconstruct/polygon_util.hpp"
+#include "reconstruct/segment_index.hpp"
 #include "reconstruct/tile_tube.hpp"
 #include "reconstruct/tube_fold.hpp"
 
@@ -32,7 +33,8 @@ namespace lamina::reconstruct {
 namespace {
 
 struct StoredLevel {
-  Level level;
+  Level level;                      ///< its geometry: on the float32 grid (level.z too)
+  double key = 0;                   ///< the z it was given: its name in the skin and in every report
   std::vector<std::uint32_t> base;  ///< first vertex index of each contour
   std::uint32_t vertex_count = 0;
   std::shared_ptr<const LevelVertices> vertices;  ///< the mesh's vertices of this level, shared by snapshots
@@ -115,9 +117,10 @@ std::string number(double v) {
   return buffer;
 }
 
-StoredLevel store_level(Level level) {
+StoredLevel store_level(Level level, double key) {
   StoredLevel s;
   s.level = std::move(level);
+  s.key = key;
   const Level& l = s.level;
   auto vertices = std::make_shared<LevelVertices>();
   vertices->z = l.z;
@@ -129,7 +132,7 @@ StoredLevel store_level(Level level) {
   vertices->base = s.base;
   s.vertices = std::move(vertices);
   LevelReport& r = s.report;
-  r.z = l.z;
+  r.z = key;
   r.source_line = l.source_line;
   r.contours = l.contours.size();
   r.points = s.vertex_count;
@@ -367,10 +370,10 @@ StoredSlab build_slab_pass(const StoredLevel& lower, const StoredLevel& upper, c
                            std::vector<std::size_t>& group_first, std::vector<bool>& tiled) {
   StoredSlab slab;
   SlabReport& report = slab.report;
-  report.lower_z = lower.level.z;
-  report.upper_z = upper.level.z;
-  const double spacing = upper.level.z - lower.level.z;
-  const double z_mid = 0.5 * (lower.level.z + upper.level.z);
+  report.lower_z = lower.key;
+  report.upper_z = upper.key;
+  const double spacing = upper.level.z - lower.level.z;  // as built (the report names levels by their keys)
+  const double z_mid = 0.5 * (lower.key + upper.key);
   std::size_t critical_groups = 0;
   TubeOptions tube;
   tube.band = options.tube_band;
@@ -386,6 +389,8 @@ StoredSlab build_slab_pass(const StoredLevel& lower, const StoredLevel& upper, c
     t.upper_contours = input_indices(upper.level, group.upper_contours);
     t.ambiguous = group.kind == TransitionKind::kComplex;
     t.iou = group.iou;
+    t.joined = !group.joins.empty();
+    for (const Join& join : group.joins) t.join_gap_mm = std::max(t.join_gap_mm, join.gap_mm);
     bool stepped_group = false;
     if (group.kind == TransitionKind::kTube && crossings.step[g]) {
       // The tiling crossed itself or a neighbour (see build_slab): the step
@@ -402,26 +407,30 @@ StoredSlab build_slab_pass(const StoredLevel& lower, const StoredLevel& upper, c
         slab.mesh.triangles.resize(first);
         slab.mesh.vertices.resize(own_vertices);
       }
-      report.warnings.push_back(crossing_warning(lower.level.z, upper.level.z, crossings.pairs[g], crossings.where[g],
+      report.warnings.push_back(crossing_warning(lower.key, upper.key, crossings.pairs[g], crossings.where[g],
                                                  stepped_group));
     }
     if (group.kind == TransitionKind::kTube && !stepped_group) {
+      tube.align_centroids = group.by_shape || !group.joins.empty();
       for (const auto& [l, u] : group.tubes) {
         tiled.resize(slab.mesh.triangles.size(), false);
         const std::size_t first = slab.mesh.triangles.size();
         tile_tube(lower.level.contours[l].points, lower.level.z, lower.base[l], upper.level.contours[u].points,
                   upper.level.z, upper.base[u], slab.mesh, tube);
+        tiled.resize(slab.mesh.triangles.size(), true);
+        // Sections that do not overlap (paired by shape, joined) cannot be
+        // told to fold by where their rungs run: their tube is a sheared one.
+        if (tube.align_centroids) continue;
         const TubeFold fold = find_tube_folds(lower.level.contours[l].points, lower.base[l],
                                               upper.level.contours[u].points, upper.base[u], slab.mesh, first,
                                               k_fold_spacings * spacing);
-        tiled.resize(slab.mesh.triangles.size(), true);
         if (fold.rungs == 0) continue;
         // A tube of a wall with holes is stepped only with them: not here.
         const bool stepped = group.tubes.size() == 1 &&
                              step_instead(lower.level, l, lower.base, upper.level, u, upper.base, first, slab.mesh);
         tiled.resize(first);
         tiled.resize(slab.mesh.triangles.size(), !stepped);
-        report.warnings.push_back(fold_warning(lower.level.z, upper.level.z, fold, stepped));
+        report.warnings.push_back(fold_warning(lower.key, upper.key, fold, stepped));
       }
       // The shelf of a tube is at least the change of its area.
       const double lower_area = signed_material(lower.level, group.lower_contours);
@@ -429,7 +438,7 @@ StoredSlab build_slab_pass(const StoredLevel& lower, const StoredLevel& upper, c
       const double shelf = std::abs(lower_area - upper_area);
       const double side = std::max(lower_area, upper_area);
       if (side > 0 && shelf > options.plateau_fraction * side && std::sqrt(shelf) > 10 * spacing)
-        report.warnings.push_back(plateau_warning(lower.level.z, upper.level.z, shelf));
+        report.warnings.push_back(plateau_warning(lower.key, upper.key, shelf));
     } else if (group.kind != TransitionKind::kTube) {
       ++critical_groups;
       const std::size_t first_triangle = slab.mesh.triangles.size();
@@ -440,10 +449,18 @@ StoredSlab build_slab_pass(const StoredLevel& lower, const StoredLevel& upper, c
         implied.euler = 2 - static_cast<long>((group.kind == TransitionKind::kBirth ? group.upper_contours : group.lower_contours).size());
       else if (group.kind != TransitionKind::kComplex)
         implied.euler = euler_change(group.kind);
+      implied.lower_shift = group.lower_shift;
+      implied.upper_shift = group.upper_shift;
       const BranchResult branch = build_branch(lower.level, group.lower_contours, lower.base, upper.level,
                                                group.upper_contours, upper.base, slab.mesh, implied);
+      // The leaning walls of a joined piece are tested like tilings: no
+      // construction keeps them apart from the rest.
+      // So are the shelves of an overlay that needed extra points: rounded
+      // to float32, those may fold a shelf triangle over its neighbour.
+      if (!group.lower_shift.empty() || !group.upper_shift.empty() || branch.added_vertices > 0)
+        tiled.resize(slab.mesh.triangles.size(), true);
       if (branch.separated_overlaps > 0)
-        report.warnings.push_back(overlap_warning(lower.level.z, upper.level.z, branch.separated_overlaps));
+        report.warnings.push_back(overlap_warning(lower.key, upper.key, branch.separated_overlaps));
       const double lower_area = branch.lower_only_area + branch.common_area;
       const double upper_area = branch.upper_only_area + branch.common_area;
       if (lower_area + upper_area - branch.common_area > 0)
@@ -454,27 +471,27 @@ StoredSlab build_slab_pass(const StoredLevel& lower, const StoredLevel& upper, c
       // itself is not a manifold there.
       const std::size_t contacts = non_manifold_own_edges(slab.mesh, first_triangle);
       if (contacts > 0) {
-        report.warnings.push_back({WarningKind::kNumeric, lower.level.z, SuggestedAction::kShiftLevel,
-                                   lower.level.z + 0.25 * spacing,
-                                   "slab " + number(lower.level.z) + ".." + number(upper.level.z) + ": " +
+        report.warnings.push_back({WarningKind::kNumeric, lower.key, SuggestedAction::kShiftLevel,
+                                   lower.key + 0.25 * spacing,
+                                   "slab " + number(lower.key) + ".." + number(upper.key) + ": " +
                                        std::to_string(contacts) + " mid-slab edges where the two levels' regions " +
                                        "touch without overlapping (not a manifold); shift a level"});
       }
       if (branch.added_vertices > 0) {
-        report.warnings.push_back({WarningKind::kNumeric, lower.level.z, SuggestedAction::kShiftLevel,
-                                   lower.level.z + 0.25 * spacing,
-                                   "slab " + number(lower.level.z) + ".." + number(upper.level.z) + ": the overlay of " +
+        report.warnings.push_back({WarningKind::kNumeric, lower.key, SuggestedAction::kShiftLevel,
+                                   lower.key + 0.25 * spacing,
+                                   "slab " + number(lower.key) + ".." + number(upper.key) + ": the overlay of " +
                                        "the two levels needed " + std::to_string(branch.added_vertices) +
                                        " extra points (near-coincident walls); shift a level"});
       }
       const double shelf = std::max(branch.lower_only_area, branch.upper_only_area);
       const double side = branch.lower_only_area >= branch.upper_only_area ? lower_area : upper_area;
       if (side > 0 && shelf > options.plateau_fraction * side && std::sqrt(shelf) > 10 * spacing)
-        report.warnings.push_back(plateau_warning(lower.level.z, upper.level.z, shelf));
+        report.warnings.push_back(plateau_warning(lower.key, upper.key, shelf));
     }
     if (group.by_shape) {
-      report.warnings.push_back({WarningKind::kNonSimpleSlab, lower.level.z, SuggestedAction::kInsertLevel, z_mid,
-                                 "slab " + number(lower.level.z) + ".." + number(upper.level.z) +
+      report.warnings.push_back({WarningKind::kNonSimpleSlab, lower.key, SuggestedAction::kInsertLevel, z_mid,
+                                 "slab " + number(lower.key) + ".." + number(upper.key) +
                                      ": contours do not overlap between the levels (a large sideways shift); paired by "
                                      "shape likeness: insert a level to confirm"});
     }
@@ -487,9 +504,20 @@ StoredSlab build_slab_pass(const StoredLevel& lower, const StoredLevel& upper, c
     report.ambiguous = report.ambiguous || t.ambiguous;
     report.transitions.push_back(std::move(t));
   }
+  for (const NearMiss& miss : correspondence.near_misses) {
+    report.warnings.push_back(
+        {WarningKind::kNonSimpleSlab, lower.key, SuggestedAction::kInsertLevel, z_mid,
+         "slab " + number(lower.key) + ".." + number(upper.key) + ": a section of the level at z=" + number(miss.lower ? lower.key : upper.key) +
+             " near (" + number(miss.where.x) + ", " + number(miss.where.y) + ") overlaps nothing at z=" + number(miss.lower ? upper.key : lower.key) +
+             "; the nearest section there is " + number(miss.gap_mm) + " mm (" + number(miss.gap_mm / spacing) +
+             " spacings) away, " +
+             (miss.thin ? "beyond the join reach of " + number(options.join_reach_spacings) + " spacings"
+                        : "and neither is thin (" + number(options.join_width_spacings) + " spacings wide at most)") +
+             ": not joined (an end of the part there); insert a level at z=" + number(z_mid)});
+  }
   if (critical_groups > 1 || report.ambiguous) {
-    report.warnings.push_back({WarningKind::kNonSimpleSlab, lower.level.z, SuggestedAction::kInsertLevel, z_mid,
-                               "slab " + number(lower.level.z) + ".." + number(upper.level.z) + ": " +
+    report.warnings.push_back({WarningKind::kNonSimpleSlab, lower.key, SuggestedAction::kInsertLevel, z_mid,
+                               "slab " + number(lower.key) + ".." + number(upper.key) + ": " +
                                    std::to_string(critical_groups) + " critical transitions" +
                                    (report.ambiguous ? " including an n:m one" : "") +
                                    " between two levels: insert a level at z=" + number(z_mid)});
@@ -575,39 +603,105 @@ bool tube_cannot_cross(const TriangleMesh& soup, std::size_t first, std::size_t 
   return sign != 0;
 }
 
-// The tiled triangles that need the pairwise test: those of every group
-// but a lone tube that cannot cross itself (tube_cannot_cross) and whose
-// box, in plan, meets no other group's (so nothing else can cross it).
-std::vector<bool> suspects(const TriangleMesh& soup, const StoredLevel& lower, const Correspondence& correspondence,
-                           const std::vector<std::size_t>& group_first, std::vector<bool> tiled) {
+// The triangles that need the pairwise test (against everything in the
+// slab), see check_skin in skin.hpp for why the others cannot cross:
+//   - the tiled ones (tubes), but not those of a lone tube that cannot
+//     cross itself (tube_cannot_cross) and whose box, in plan, meets no
+//     other group's (so nothing else can cross it);
+//   - any other triangle that is neither horizontal (a shelf, a gap's top)
+//     nor vertical (a wall over a contour edge, a rim): a wall bent by a
+//     crossing point rounded off its edge, or leaning over to a joined
+//     piece's shifted copy.
+struct Suspects {
+  std::vector<bool> among;           ///< to test against the whole slab
+  std::vector<std::uint32_t> sheet;  ///< a tube shown not to cross itself: nonzero, one per tube
+};
+
+Suspects suspects(const StoredLevel& lower, const StoredLevel& upper, const SlabMesh& mesh,
+                  const Correspondence& correspondence, const std::vector<std::size_t>& group_first,
+                  std::vector<bool> tiled) {
   const std::size_t groups = group_first.size();
-  auto end_of = [&](std::size_t g) { return g + 1 < groups ? group_first[g + 1] : soup.triangles.size(); };
-  struct Box {
-    double x0 = std::numeric_limits<double>::infinity(), y0 = x0, x1 = -x0, y1 = -x0;
-    bool meets(const Box& o) const { return x0 <= o.x1 && o.x0 <= x1 && y0 <= o.y1 && o.y0 <= y1; }
+  auto end_of = [&](std::size_t g) { return g + 1 < groups ? group_first[g + 1] : mesh.triangles.size(); };
+  auto position = [&](VertexRef r) -> Point3 {
+    const std::uint32_t i = index_of(r);
+    if (tag_of(r) == k_own_vertex) return mesh.vertices[i];
+    const StoredLevel& level = tag_of(r) == k_lower_vertex ? lower : upper;
+    const Point2& p = level.vertices->points[i];
+    return {p.x, p.y, level.level.z};
   };
-  std::vector<Box> boxes(groups);
+  for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
+    if (tiled[t]) continue;
+    const auto& tri = mesh.triangles[t];
+    const Point3 a = position(tri[0]), b = position(tri[1]), c = position(tri[2]);
+    const bool horizontal = a.z == b.z && b.z == c.z;
+    const bool vertical = orientation({a.x, a.y}, {b.x, b.y}, {c.x, c.y}) == 0;
+    if (!horizontal && !vertical) tiled[t] = true;
+  }
+  std::vector<PlanBox> boxes(groups, PlanBox{INFINITY, INFINITY, -INFINITY, -INFINITY});
   for (std::size_t g = 0; g < groups; ++g)
     for (std::size_t t = group_first[g]; t < end_of(g); ++t)
-      for (std::uint32_t v : soup.triangles[t]) {
-        const Point3& p = soup.vertices[v];
+      for (VertexRef v : mesh.triangles[t]) {
+        const Point3 p = position(v);
         boxes[g].x0 = std::min(boxes[g].x0, p.x), boxes[g].x1 = std::max(boxes[g].x1, p.x);
         boxes[g].y0 = std::min(boxes[g].y0, p.y), boxes[g].y1 = std::max(boxes[g].y1, p.y);
       }
+  std::vector<char> crowded(groups, 0);  // its box meets another group's
+  for (const auto& [g, o] : overlapping_boxes(boxes)) {
+    if (group_first[g] == end_of(g) || group_first[o] == end_of(o)) continue;
+    crowded[g] = crowded[o] = 1;
+  }
+  TriangleMesh soup;  // only a lone tube's triangles, for tube_cannot_cross
   for (std::size_t g = 0; g < groups; ++g) {
     const auto& group = correspondence.groups[g];
     const std::size_t first = group_first[g], end = end_of(g);
-    if (group.kind != TransitionKind::kTube || group.tubes.size() != 1 || first == end) continue;
+    if (group.kind != TransitionKind::kTube || group.tubes.size() != 1 || first == end || crowded[g]) continue;
     if (!std::all_of(tiled.begin() + static_cast<std::ptrdiff_t>(first), tiled.begin() + static_cast<std::ptrdiff_t>(end),
                      [](bool b) { return b; }))
       continue;
-    bool alone = true;
-    for (std::size_t o = 0; o < groups && alone; ++o) alone = o == g || group_first[o] == end_of(o) || !boxes[g].meets(boxes[o]);
-    if (!alone) continue;
-    if (tube_cannot_cross(soup, first, end, centroid(lower.level.contours[group.tubes[0].first].points)))
+    soup.vertices.clear();
+    soup.triangles.clear();
+    for (std::size_t t = first; t < end; ++t) {
+      const auto base = static_cast<std::uint32_t>(soup.vertices.size());
+      for (VertexRef v : mesh.triangles[t]) soup.vertices.push_back(position(v));
+      soup.triangles.push_back({base, base + 1, base + 2});
+    }
+    if (tube_cannot_cross(soup, 0, soup.triangles.size(), centroid(lower.level.contours[group.tubes[0].first].points)))
       std::fill(tiled.begin() + static_cast<std::ptrdiff_t>(first), tiled.begin() + static_cast<std::ptrdiff_t>(end), false);
   }
-  return tiled;
+  // The tubes still to test (a wall and its holes, neighbours): those that
+  // cannot cross themselves need no test within themselves, only against
+  // the rest. A tiled triangle belongs to the tube of its two contours.
+  Suspects out{std::move(tiled), std::vector<std::uint32_t>(mesh.triangles.size(), 0)};
+  auto contour_of = [](const StoredLevel& level, std::uint32_t i) {
+    return static_cast<std::uint32_t>(std::upper_bound(level.base.begin(), level.base.end(), i) - level.base.begin()) - 1;
+  };
+  std::map<std::pair<std::uint32_t, std::uint32_t>, std::vector<std::uint32_t>> tubes;
+  for (std::size_t g = 0; g < groups; ++g) {
+    if (correspondence.groups[g].kind != TransitionKind::kTube) continue;
+    for (std::size_t t = group_first[g]; t < end_of(g); ++t) {
+      if (!out.among[t]) continue;
+      std::uint32_t l = UINT32_MAX, u = UINT32_MAX;
+      for (VertexRef v : mesh.triangles[t]) {
+        if (tag_of(v) == k_lower_vertex) l = contour_of(lower, index_of(v));
+        else if (tag_of(v) == k_upper_vertex) u = contour_of(upper, index_of(v));
+      }
+      if (l != UINT32_MAX && u != UINT32_MAX) tubes[{l, u}].push_back(static_cast<std::uint32_t>(t));
+    }
+  }
+  std::uint32_t next_sheet = 1;
+  for (const auto& [pair, triangles] : tubes) {
+    soup.vertices.clear();
+    soup.triangles.clear();
+    for (std::uint32_t t : triangles) {
+      const auto base = static_cast<std::uint32_t>(soup.vertices.size());
+      for (VertexRef v : mesh.triangles[t]) soup.vertices.push_back(position(v));
+      soup.triangles.push_back({base, base + 1, base + 2});
+    }
+    if (!tube_cannot_cross(soup, 0, soup.triangles.size(), centroid(lower.level.contours[pair.first].points))) continue;
+    for (std::uint32_t t : triangles) out.sheet[t] = next_sheet;
+    ++next_sheet;
+  }
+  return out;
 }
 
 // Builds the slab; where triangles of its tubes cross (a tiling that folds
@@ -621,8 +715,39 @@ std::vector<bool> suspects(const TriangleMesh& soup, const StoredLevel& lower, c
 // The slab is then checked again: stepping one group can uncover another
 // tube's crossing of it. A crossing that remains (a step with another
 // topology, or between steps of contours that touch) is reported.
-StoredSlab build_slab(const StoredLevel& lower, const StoredLevel& upper, const SkinOptions& options) {
-  const Correspondence correspondence = correspond(lower.level, upper.level);
+// Triangles that break the seam rule check_skin relies on: an edge between
+// two points of one level must be an edge of one of its contours, and no
+// triangle has its three corners on one level.
+std::size_t seam_faults(const StoredLevel& lower, const StoredLevel& upper, const SlabMesh& mesh) {
+  auto contour_edge = [](const StoredLevel& level, std::uint32_t a, std::uint32_t b) {
+    const auto contour = [&](std::uint32_t i) {
+      return static_cast<std::size_t>(std::upper_bound(level.base.begin(), level.base.end(), i) - level.base.begin()) - 1;
+    };
+    const std::size_t c = contour(a);
+    if (contour(b) != c) return false;
+    const std::uint32_t n = static_cast<std::uint32_t>(level.level.contours[c].points.size());
+    const std::uint32_t i = a - level.base[c], j = b - level.base[c];
+    return (i + 1) % n == j || (j + 1) % n == i;
+  };
+  std::size_t faults = 0;
+  for (const auto& t : mesh.triangles) {
+    bool bad = tag_of(t[0]) != k_own_vertex && tag_of(t[0]) == tag_of(t[1]) && tag_of(t[1]) == tag_of(t[2]);
+    for (std::size_t k = 0; k < 3 && !bad; ++k) {
+      const VertexRef a = t[k], b = t[(k + 1) % 3];
+      if (tag_of(a) != tag_of(b) || tag_of(a) == k_own_vertex) continue;
+      bad = !contour_edge(tag_of(a) == k_lower_vertex ? lower : upper, index_of(a), index_of(b));
+    }
+    faults += bad;
+  }
+  return faults;
+}
+
+// One attempt at the slab: nullopt when a joined piece's tube crossed
+// something (its join is then in `matching.no_join`, the reason in
+// `dropped`, and the caller tries again).
+std::optional<StoredSlab> build_slab_with(const StoredLevel& lower, const StoredLevel& upper, const SkinOptions& options,
+                                          CorrespondenceOptions& matching, std::vector<Warning>& dropped) {
+  const Correspondence correspondence = correspond(lower.level, upper.level, matching);
   const std::size_t groups = correspondence.groups.size();
   Crossings crossings;
   crossings.step.assign(groups, 0);
@@ -632,16 +757,36 @@ StoredSlab build_slab(const StoredLevel& lower, const StoredLevel& upper, const 
   std::vector<bool> tiled;
   for (;;) {
     StoredSlab slab = build_slab_pass(lower, upper, options, correspondence, crossings, group_first, tiled);
-    if (std::find(tiled.begin(), tiled.end(), true) == tiled.end()) return built(std::move(slab));
+    const Suspects suspect = suspects(lower, upper, slab.mesh, correspondence, group_first, tiled);
+    if (std::find(suspect.among.begin(), suspect.among.end(), true) == suspect.among.end()) return slab;
     const TriangleMesh soup = slab_soup(lower, upper, slab.mesh);
-    const std::vector<bool> suspect = suspects(soup, lower, correspondence, group_first, tiled);
-    if (std::find(suspect.begin(), suspect.end(), true) == suspect.end()) return built(std::move(slab));
-    const auto pairs = intersecting_triangles(soup, suspect);
-    if (pairs.empty()) return built(std::move(slab));
+    const auto pairs = intersecting_triangles(soup, suspect.among, suspect.sheet);
+    if (pairs.empty()) return slab;
     auto group_of = [&](std::uint32_t t) {
       return static_cast<std::size_t>(std::upper_bound(group_first.begin(), group_first.end(), std::size_t{t}) -
                                       group_first.begin()) - 1;
     };
+    // A joined piece whose tube crosses something is not joined after all:
+    // the slab is built again without that join.
+    bool rejoin = false;
+    for (const auto& [a, b] : pairs)
+      for (std::uint32_t t : {a, b})
+        for (const Join& join : correspondence.groups[group_of(t)].joins) {
+          const std::pair<bool, std::size_t> piece{join.lower, join.piece};
+          if (std::find(matching.no_join.begin(), matching.no_join.end(), piece) != matching.no_join.end()) continue;
+          matching.no_join.push_back(piece);
+          // A tube's other end would otherwise join back the other way.
+          if (join.shift.x == 0 && join.shift.y == 0) matching.no_join.push_back({!join.lower, join.to});
+          rejoin = true;
+          const Point3& p = soup.vertices[soup.triangles[t][0]];
+          const double z_mid = 0.5 * (lower.key + upper.key);
+          dropped.push_back({WarningKind::kNonSimpleSlab, lower.key, SuggestedAction::kInsertLevel, z_mid,
+                             "slab " + number(lower.key) + ".." + number(upper.key) +
+                                 ": the tube joining two sections " + number(join.gap_mm) + " mm apart crosses the skin near (" +
+                                 number(p.x) + ", " + number(p.y) + "): not joined (an end of the part there); insert a level at z=" +
+                                 number(z_mid)});
+        }
+    if (rejoin) return std::nullopt;
     // Tube groups with a crossing, not stepped yet: stepped from now on.
     std::vector<char> fresh(groups, 0);
     for (const auto& [a, b] : pairs)
@@ -660,12 +805,28 @@ StoredSlab build_slab(const StoredLevel& lower, const StoredLevel& upper, const 
     if (!changed) {
       const Point3& p = soup.vertices[soup.triangles[pairs.front().first][0]];
       slab.report.warnings.push_back(
-          {WarningKind::kNonSimpleSlab, lower.level.z, SuggestedAction::kInsertLevel, 0.5 * (lower.level.z + upper.level.z),
-           "slab " + number(lower.level.z) + ".." + number(upper.level.z) + ": " + std::to_string(pairs.size()) +
+          {WarningKind::kNonSimpleSlab, lower.key, SuggestedAction::kInsertLevel, 0.5 * (lower.key + upper.key),
+           "slab " + number(lower.key) + ".." + number(upper.key) + ": " + std::to_string(pairs.size()) +
                " pairs of triangles cross (the first near (" + number(p.x) + ", " + number(p.y) +
                ")) and no step separates them: the surface intersects itself there; insert a level at z=" +
-               number(0.5 * (lower.level.z + upper.level.z))});
-      return built(std::move(slab));
+               number(0.5 * (lower.key + upper.key))});
+      slab.report.crossing_pairs = pairs.size();
+      return slab;
+    }
+  }
+}
+
+StoredSlab build_slab(const StoredLevel& lower, const StoredLevel& upper, const SkinOptions& options) {
+  CorrespondenceOptions matching;
+  matching.join_reach_spacings = options.join_reach_spacings;
+  matching.join_width_spacings = options.join_width_spacings;
+  std::vector<Warning> dropped;  // joins whose tube crossed something
+  for (;;) {
+    std::optional<StoredSlab> slab = build_slab_with(lower, upper, options, matching, dropped);
+    if (slab) {
+      slab->report.seam_faults = seam_faults(lower, upper, slab->mesh);
+      slab->report.warnings.insert(slab->report.warnings.end(), dropped.begin(), dropped.end());
+      return built(std::move(*slab));
     }
   }
 }
@@ -752,11 +913,11 @@ struct Skin::Impl {
         const StoredLevel& level = tag_of(r) == k_lower_vertex ? lower : upper;
         const std::size_t contour = contour_of(level, i);
         if (level.level.forest.nodes[contour].depth % 2 == 0) return std::nullopt;  // an outer wall: not a void's shell
-        cavity.contours.insert({level.level.z, contour});
+        cavity.contours.insert({level.key, contour});
         const Point2& p = level.vertices->points[i];
         corner[k] = {p.x, p.y, level.level.z};
-        vertices.insert(id(level.level.z, 1) | i);
-        z_lo = std::min(z_lo, level.level.z), z_hi = std::max(z_hi, level.level.z);
+        vertices.insert(id(level.key, 1) | i);
+        z_lo = std::min(z_lo, level.key), z_hi = std::max(z_hi, level.key);
       }
       for (const Point3& p : corner) x0 = std::min(x0, p.x), y0 = std::min(y0, p.y), x1 = std::max(x1, p.x), y1 = std::max(y1, p.y);
       const double ax = corner[0].x - origin.x, ay = corner[0].y - origin.y, az = corner[0].z - z;
@@ -881,7 +1042,9 @@ struct Skin::Impl {
   Status add(const RawLevel& raw, bool must_be_between) {
     Result<Level> prepared = prepare_level(raw, options.level);
     if (!prepared) return {prepared.error()};
-    const double z = prepared.value().z;
+    // The level keeps the z it was given as its name (reports, look-ups);
+    // its geometry is at prepared.z, on the float32 grid.
+    const double z = raw.z;
     if (levels.count(z)) {
       const StoredLevel& other = levels.at(z);
       return {make_error(ErrorCode::kDuplicateLevel, raw,
@@ -892,11 +1055,20 @@ struct Skin::Impl {
     auto above = levels.upper_bound(z);
     const bool has_above = above != levels.end();
     const bool has_below = above != levels.begin();
+    for (bool below : {true, false}) {
+      if (below ? !has_below : !has_above) continue;
+      const StoredLevel& other = below ? std::prev(above)->second : above->second;
+      if (other.level.z != prepared.value().z) continue;
+      return {make_error(ErrorCode::kDuplicateLevel, raw,
+                         "the level at z=" + number(other.key) + " is closer than float32 resolution (" +
+                             "a PLY or STL file would put both at z=" + number(prepared.value().z) +
+                             "); levels must be further apart")};
+    }
     if (must_be_between && !(has_above && has_below)) {
       return {make_error(ErrorCode::kNotBetweenLevels, raw,
                          "insert_level needs a z strictly between two levels of the skin; use add_level at an end")};
     }
-    StoredLevel stored = store_level(std::move(prepared.value()));
+    StoredLevel stored = store_level(std::move(prepared.value()), z);
     // Build the new slabs before touching anything: a failure leaves the
     // skin as it was.
     std::optional<StoredSlab> lower_slab, upper_slab;
@@ -1071,9 +1243,12 @@ SkinMeshSnapshot Skin::mesh_snapshot() const {
       }
       const CapOutput out = triangulate_regions(input);
       SkinMeshSnapshot::Cap piece;
-      piece.level = index(level.level.z);
+      piece.level = index(level.key);
       piece.triangles.reserve(out.triangles[1].size());
       for (const auto& t : out.triangles[1]) {
+        // A point the triangulation had to add is no vertex of the level:
+        // its triangles are left out (valid contours never need one).
+        if (std::max({t[0], t[1], t[2]}) >= input.points.size()) continue;
         if (facing_up) piece.triangles.push_back({t[0], t[1], t[2]});
         else piece.triangles.push_back({t[0], t[2], t[1]});
       }
@@ -1117,6 +1292,14 @@ const LevelReport* Skin::level_report(double z) const {
 const Level* Skin::level(double z) const {
   auto it = impl_->levels.find(z);
   return it == impl_->levels.end() ? nullptr : &it->second.level;
+}
+
+MeshCheck check_skin(const TriangleMesh& mesh, const SkinReport& report) {
+  const bool seams = std::all_of(report.slabs.begin(), report.slabs.end(), [](const SlabReport& s) { return s.seam_faults == 0; });
+  if (!seams) return check_mesh(mesh);
+  MeshCheck check = check_mesh_topology(mesh);
+  for (const SlabReport& slab : report.slabs) check.self_intersections += slab.crossing_pairs;
+  return check;
 }
 
 Result<Reconstruction> reconstruct(const ContourSet& contours, const SkinOptions& options,

@@ -12,6 +12,13 @@
 // Errors are values (Status, Result): no call throws on bad input, and a
 // failed call leaves the Skin exactly as it was.
 //
+// Coordinates: every level is rounded to float32 as it comes in, and every
+// point the skin makes (mid-slab, crossings) lies on that grid too, so the
+// mesh is exactly what a PLY or STL file stores and the checks made as the
+// slabs are built hold for the file as written (check_skin, below). A level
+// whose rounding would make its contours touch stays in double, with a
+// warning; the writers then keep double precision (mesh_io.hpp).
+//
 // Cost: add_level and insert_level build only the one or two slabs next to
 // the new level (triangles are stored per slab; filling a cavity, below,
 // also marks the triangles of its shell in the few slabs it spans, and
@@ -28,6 +35,7 @@
 #include "reconstruct/error.hpp"
 #include "reconstruct/level.hpp"
 #include "reconstruct/mesh.hpp"
+#include "reconstruct/mesh_check.hpp"
 #include "reconstruct/slab_mesh.hpp"
 #include "reconstruct/transition.hpp"
 #include "reconstruct/warning.hpp"
@@ -42,6 +50,13 @@ struct SkinOptions {
   LevelOptions level;
   std::size_t tube_band = 16;        ///< half width of the tiling DP band, in points
   double plateau_fraction = 0.6;     ///< shelf share of a group's area above which a near-coincident step is a plateau
+  /// Sections of neighbouring levels that do not overlap are joined across
+  /// the slab when at most this many level spacings apart (tan 75 degrees:
+  /// a thin feature leaning up to 75 degrees) and the smaller is thin (see
+  /// correspondence.hpp); farther, up to twice it, the slab gets a warning.
+  /// 0: no joins.
+  double join_reach_spacings = 3.7320508075688772;
+  double join_width_spacings = 2.0;  ///< the widest the smaller section may be (least width), for a join
 };
 
 struct LevelReport {
@@ -61,6 +76,14 @@ struct SlabReport {
   bool ambiguous = false;                ///< some transition is n:m, or several critical points
   std::vector<Warning> warnings;
   std::size_t triangles = 0;
+  /// Pairs of this slab's triangles that intersect (counted as the slab is
+  /// built; 0 unless a warning says why not): with the seams between slabs
+  /// (see check_skin) the self-intersections of the whole skin.
+  std::size_t crossing_pairs = 0;
+  /// Triangles with an edge between two points of one level that is not an
+  /// edge of its contours, or with three corners on one level (never, by
+  /// construction; counted so that check_skin can rely on the seams).
+  std::size_t seam_faults = 0;
 };
 
 struct SkinReport {
@@ -161,6 +184,45 @@ struct Reconstruction {
   TriangleMesh mesh;
   SkinReport report;
 };
+
+/// The invariants of `mesh`, a skin's mesh (Skin::mesh(), or assemble_mesh
+/// of its snapshot) with `report` that skin's report, taken at the same
+/// time: check_mesh's figures without testing pairs of triangles again. The
+/// self-intersections are the pairs the slabs counted as they were built
+/// (SlabReport::crossing_pairs); the rest is check_mesh_topology, O(n log n).
+///
+/// Why that is the whole skin's count:
+///  1. Within a slab, every tiled triangle (tube) and every triangle that is
+///     neither horizontal nor vertical (a wall bent by a rounded crossing
+///     point, or leaning to a joined piece's copy) was tested, with exact
+///     predicates, against every triangle of the slab. The others are
+///     horizontal triangles of constrained Delaunay triangulations at
+///     mid-slab (shelves, the two sides of a gap: no two overlap, and they
+///     meet a wall only along a constraint edge or at a vertex) and
+///     vertical triangles over a contour edge or a constraint edge (walls,
+///     rims): contours of a level are disjoint simple polygons, constraint
+///     edges meet only at their ends, walls below mid-slab and above it
+///     meet only there, and the steps of different groups stand over
+///     disjoint regions. A tube shown simple by the argument of
+///     tube_cannot_cross (skin.cpp) is not tested within itself, only
+///     against the rest; a lone one, whose box meets no other group's,
+///     not at all.
+///  2. Between slabs: a slab lies between its two levels, so two slabs
+///     meet only in the plane of a level they share. There a triangle has
+///     one corner (a contour point) or one edge (a contour edge; checked as
+///     the slab is built, SlabReport::seam_faults), and as the level's
+///     contours are disjoint simple polygons, two triangles of the two
+///     slabs meet only in a common point or edge of a contour: a vertex or
+///     an edge the mesh shares between them.
+///  3. An end cap triangulates its level's material in the level's plane;
+///     it meets the contours only along its own edges and corners, hence
+///     the slab beside it as in 2, and no other slab.
+///  4. The skin's coordinates are float32 numbers (see Skin), so the exact
+///     tests ran on the very coordinates a PLY or STL file stores; OFF and
+///     OBJ print them exactly. (A level kept in double, see LevelReport,
+///     makes write_mesh_file write the PLY in double and check the STL.)
+/// A slab with a seam fault voids 2: the mesh is then tested whole.
+MeshCheck check_skin(const TriangleMesh& mesh, const SkinReport& report);
 
 /// One-shot reconstruction for the offline tool: sorts the levels by z
 /// (duplicates are an error naming both lines), adds them, finishes.

@@ -64,6 +64,8 @@ double tile_tube(const std::vector<Point2>& lower, double z_lower, std::uint32_t
   a.push_back(lower[0]);
   b.assign(upper.begin() + static_cast<std::ptrdiff_t>(start), upper.end());
   b.insert(b.end(), upper.begin(), upper.begin() + static_cast<std::ptrdiff_t>(start) + 1);
+  if (options.align_centroids)
+    for (Point2& p : b) p = {p.x - cu.x + cl.x, p.y - cu.y + cl.y};
   lo.assign(m + 1, 0);
   hi.assign(m + 1, 0);
   std::size_t j_star = 0;
@@ -82,73 +84,107 @@ double tile_tube(const std::vector<Point2>& lower, double z_lower, std::uint32_t
 
   // cost[i][j - lo[i]]: least area of a tiling from (0,0) to (i,j).
   // from_lower: the last step advanced along the lower contour.
+  //
+  // A rung (i, j) is the edge a[i % m] - b[j % n]: a path that runs along
+  // j = 0 to row i1 and reaches j = n at row i2 <= i1 (or along i = 0 to
+  // column j1 and reaches i = m at j2 <= j1) uses one rung twice, and the
+  // tube is not a manifold there (a tiny contour beside a larger one: the
+  // fan of one point over the whole other contour). Such a path is tiled
+  // again with the seam fixed: the path leaves (0, 0) along the lower
+  // contour and enters (m, n) along the upper one, so i1 = 0 < i2 = m and
+  // j1 = 0 < j2.
   offset.assign(m + 2, 0);
   for (std::size_t i = 0; i <= m; ++i) offset[i + 1] = offset[i] + (hi[i] - lo[i] + 1);
   const double inf = std::numeric_limits<double>::infinity();
-  cost.assign(offset[m + 1], inf);
-  from_lower.assign(offset[m + 1], 0);
   auto at = [&](std::size_t i, std::size_t j) { return offset[i] + (j - lo[i]); };
-  cost[at(0, 0)] = 0;
-  // The triangle areas of a row are computed first, in loops without
-  // dependencies between cells (the compiler vectorises them); the DP pass
-  // then only adds and compares. The areas are the same numbers as
-  // computed inside the DP, so is the tiling.
-  thread_local std::vector<double> down, side;
-  for (std::size_t i = 0; i <= m; ++i) {
-    // Cells of row i and, for the step along the lower contour, of row
-    // i - 1, indexed by j: lo[i - 1] <= lo[i] by construction. (Unsigned
-    // wrap-around keeps base + j in range.)
-    const std::size_t first = lo[i], last = hi[i], width = last - first + 1;
-    const std::size_t base = offset[i] - first;
-    const std::size_t prev_base = i > 0 ? offset[i - 1] - lo[i - 1] : 0;
-    const std::size_t down_last = i > 0 ? std::min(last, hi[i - 1]) : 0;
-    down.resize(width);
-    side.resize(width);
-    const Point2 ai = a[i], ah = a[i > 0 ? i - 1 : 0];
-    const Point2* bj = b.data() + first;
-    double* const down_area = down.data();
-    double* const side_area = side.data();
-    const std::size_t down_width = i > 0 ? down_last + 1 - first : 0;
-    for (std::size_t k = 0; k < down_width; ++k)
-      down_area[k] = triangle_area(ah, z_lower, ai, z_lower, bj[k], z_upper);
-    for (std::size_t k = 1; k < width; ++k)
-      side_area[k] = triangle_area(ai, z_lower, bj[k], z_upper, bj[k - 1], z_upper);
-    for (std::size_t j = first; j <= last; ++j) {
-      double c = cost[base + j];
-      unsigned char s = from_lower[base + j];
-      if (i > 0 && j <= down_last) {
-        const double prev = cost[prev_base + j];
-        if (prev < inf) {
-          const double v = prev + down[j - first];
-          if (v < c) c = v, s = 1;
+  std::vector<std::array<VertexRef, 3>> band, first_band;
+  double total = 0, first_total = 0;
+  for (int seam_fixed = 0; seam_fixed < 2; ++seam_fixed) {
+    cost.assign(offset[m + 1], inf);
+    from_lower.assign(offset[m + 1], 0);
+    cost[at(0, 0)] = 0;
+    // With the seam fixed: no (0, j > 0), no (i < m, n), no (m, 0).
+    auto allowed = [&](std::size_t i, std::size_t j) {
+      return !seam_fixed || ((i > 0 || j == 0) && (j < n || i == m) && (i < m || j > 0));
+    };
+    // The triangle areas of a row are computed first, in loops without
+    // dependencies between cells (the compiler vectorises them); the DP pass
+    // then only adds and compares. The areas are the same numbers as
+    // computed inside the DP, so is the tiling.
+    thread_local std::vector<double> down, side;
+    for (std::size_t i = 0; i <= m; ++i) {
+      // Cells of row i and, for the step along the lower contour, of row
+      // i - 1, indexed by j: lo[i - 1] <= lo[i] by construction. (Unsigned
+      // wrap-around keeps base + j in range.)
+      const std::size_t first = lo[i], last = hi[i], width = last - first + 1;
+      const std::size_t base = offset[i] - first;
+      const std::size_t prev_base = i > 0 ? offset[i - 1] - lo[i - 1] : 0;
+      const std::size_t down_last = i > 0 ? std::min(last, hi[i - 1]) : 0;
+      down.resize(width);
+      side.resize(width);
+      const Point2 ai = a[i], ah = a[i > 0 ? i - 1 : 0];
+      const Point2* bj = b.data() + first;
+      double* const down_area = down.data();
+      double* const side_area = side.data();
+      const std::size_t down_width = i > 0 ? down_last + 1 - first : 0;
+      for (std::size_t k = 0; k < down_width; ++k)
+        down_area[k] = triangle_area(ah, z_lower, ai, z_lower, bj[k], z_upper);
+      for (std::size_t k = 1; k < width; ++k)
+        side_area[k] = triangle_area(ai, z_lower, bj[k], z_upper, bj[k - 1], z_upper);
+      for (std::size_t j = first; j <= last; ++j) {
+        double c = cost[base + j];
+        unsigned char s = from_lower[base + j];
+        if (i > 0 && j <= down_last) {
+          const double prev = cost[prev_base + j];
+          if (prev < inf) {
+            const double v = prev + down[j - first];
+            if (v < c) c = v, s = 1;
+          }
         }
-      }
-      if (j > first) {
-        const double prev = cost[base + j - 1];
-        if (prev < inf) {
-          const double v = prev + side[j - first];
-          if (v < c) c = v, s = 0;
+        if (j > first) {
+          const double prev = cost[base + j - 1];
+          if (prev < inf) {
+            const double v = prev + side[j - first];
+            if (v < c) c = v, s = 0;
+          }
         }
+        if (!allowed(i, j)) c = inf;
+        cost[base + j] = c;
+        from_lower[base + j] = s;
       }
-      cost[base + j] = c;
-      from_lower[base + j] = s;
     }
-  }
-  // Walk back from (m, n).
-  std::vector<std::array<VertexRef, 3>> band;
-  band.reserve(m + n);
-  std::size_t i = m, j = n;
-  while (i > 0 || j > 0) {
-    if (from_lower[at(i, j)] && i > 0) {
-      band.push_back({a_ref(i - 1), a_ref(i), b_ref(j)});
-      --i;
-    } else {
-      band.push_back({a_ref(i), b_ref(j), b_ref(j - 1)});
-      --j;
+    if (seam_fixed && !(cost[at(m, n)] < inf)) {  // the band leaves no such path: keep the first
+      band = std::move(first_band);
+      total = first_total;
+      break;
     }
+    // Walk back from (m, n), noting where the path meets the borders.
+    band.clear();
+    band.reserve(m + n);
+    std::size_t i = m, j = n;
+    std::size_t last_i_on_j0 = 0, first_i_on_jn = m, last_j_on_i0 = 0, first_j_on_im = n;
+    while (i > 0 || j > 0) {
+      if (j == 0) last_i_on_j0 = std::max(last_i_on_j0, i);
+      if (j == n) first_i_on_jn = std::min(first_i_on_jn, i);
+      if (i == 0) last_j_on_i0 = std::max(last_j_on_i0, j);
+      if (i == m) first_j_on_im = std::min(first_j_on_im, j);
+      if (from_lower[at(i, j)] && i > 0) {
+        band.push_back({a_ref(i - 1), a_ref(i), b_ref(j)});
+        --i;
+      } else {
+        band.push_back({a_ref(i), b_ref(j), b_ref(j - 1)});
+        --j;
+      }
+    }
+    const bool rung_twice = (last_i_on_j0 > 0 && first_i_on_jn <= last_i_on_j0) ||
+                            (last_j_on_i0 > 0 && first_j_on_im <= last_j_on_i0) || first_i_on_jn == 0 || first_j_on_im == 0;
+    total = cost[at(m, n)];
+    if (!rung_twice || seam_fixed || m < 2 || n < 2) break;
+    first_band = band;
+    first_total = total;
   }
   out.triangles.insert(out.triangles.end(), band.rbegin(), band.rend());
-  return cost[at(m, n)];
+  return total;
 }
 
 }  // namespace lamina::reconstruct

@@ -18,6 +18,12 @@ namespace lamina::reconstruct {
 
 struct TubeOptions {
   std::size_t band = 16;  ///< half width of the DP band, points (grows with contour size)
+  /// Tile as if the upper contour were moved onto the lower one's centroid:
+  /// for two sections far apart sideways (paired by shape, or joined). The
+  /// real tube is that tiling sheared by the move, an affine map that keeps
+  /// it free of self-intersections if it was, where the least-area tiling
+  /// of the two as placed crowds its rungs on their facing sides and folds.
+  bool align_centroids = false;
 };
 
 /// Appends to `out` the triangles of the tube between `lower` (at z_lower)

@@ -32,6 +32,8 @@ struct Transition {
   std::vector<std::size_t> upper_contours;  ///< indices into the upper level's contours
   bool ambiguous = false;                   ///< true for kComplex
   double iou = 0;                           ///< intersection over union of the group's regions
+  bool joined = false;                      ///< sections that do not overlap, joined across the slab
+  double join_gap_mm = 0;                   ///< the largest gap of those joins, in plan
 };
 
 /// Classifies a group from its piece and hole counts (see transition.cpp).

@@ -8,6 +8,8 @@ lamina_add_test_binary(reconstruct
     slice_test.cpp
     dev_meshes_test.cpp
     shapes_test.cpp
+    tilted_shapes_test.cpp
+    containment_test.cpp
     contour_test.cpp
     forest_test.cpp
     likeness_test.cpp

@@ -61,8 +61,9 @@ TEST(Branch, OneToTwoIsAnOpenManifoldBoundedByTheThreeContours) {
   EXPECT_EQ(check.self_intersections, 0u);
   EXPECT_EQ(check.degenerate_triangles, 0u);
   EXPECT_EQ(b.result.added_vertices, 0u);
-  // The shelf is the disc minus the two small ones.
-  EXPECT_NEAR(b.result.common_area, 2 * 30 * 16 * std::sin(2 * std::numbers::pi / 30) / 2, 1e-6);
+  // The shelf is the disc minus the two small ones (to the rounding of the
+  // points to float32, as the level holds them: 1e-7 mm each).
+  EXPECT_NEAR(b.result.common_area, 2 * 30 * 16 * std::sin(2 * std::numbers::pi / 30) / 2, 1e-4);
 }
 
 TEST(Branch, CrossingBoundariesShareTheirOverlayPoints) {

@@ -1,5 +1,7 @@
 #include "reconstruct/correspondence.hpp"
 
+#include <algorithm>
+
 #include <gtest/gtest.h>
 
 #include "tests/reconstruct/level_helpers.hpp"
@@ -78,6 +80,80 @@ TEST(Correspondence, AnIslandOverTheFloorIsItsOwnGroup) {
   auto below = make_level(0, {rectangle(-10, -10, 10, 10), rectangle(-7, -7, 7, 7), rectangle(-2, -2, 2, 2)});
   auto above = make_level(1, {rectangle(-10, -10, 10, 10), rectangle(-7, -7, 7, 7)});
   EXPECT_EQ(kinds(correspond(below, above)), (std::vector<TransitionKind>{TransitionKind::kTube, TransitionKind::kDeath}));
+}
+
+// Joins (thin tilted features): a piece alone whose nearest piece of the
+// other level is within tan 75 = 3.73 spacings, and thin (2 spacings wide).
+TEST(Correspondence, ATipBesideTheNextLevelsSectionJoinsIt) {
+  // A horn's tip above, 0.5 mm (half a spacing) beside the body's section.
+  const auto below = make_level(0, {circle(0, 0, 10, 60)});
+  const auto above = make_level(1, {circle(-1, 0, 9, 60), circle(10.8, 0, 0.3, 12)});
+  const Correspondence c = correspond(below, above);
+  ASSERT_EQ(c.groups.size(), 1u);
+  const Group& g = c.groups[0];
+  EXPECT_EQ(g.kind, TransitionKind::kBranch);
+  ASSERT_EQ(g.joins.size(), 1u);
+  EXPECT_FALSE(g.joins[0].lower);
+  EXPECT_NEAR(g.joins[0].gap_mm, 0.5, 1e-3);
+  // The tip is moved at mid-slab into the body below it: the only shift.
+  ASSERT_EQ(g.upper_shift.size(), 2u);
+  const Point2 shift = g.upper_shift[g.upper_contours[0] == 1 ? 0 : 1];
+  EXPECT_LT(shift.x, -0.5);
+  EXPECT_NEAR(shift.y, 0, 1e-9);
+  EXPECT_TRUE(c.near_misses.empty());
+}
+
+TEST(Correspondence, TwoSectionsAloneAndNearAreATube) {
+  // A thin rod leaning 60 degrees: its sections miss each other by 0.6 mm.
+  const auto below = make_level(0, {circle(0, 0, 0.4, 16)});
+  const auto above = make_level(1, {circle(1.2, 0.1, 0.2, 10)});
+  const Correspondence c = correspond(below, above);
+  ASSERT_EQ(c.groups.size(), 1u);
+  EXPECT_EQ(c.groups[0].kind, TransitionKind::kTube);
+  ASSERT_EQ(c.groups[0].joins.size(), 1u);
+  EXPECT_TRUE(c.groups[0].upper_shift.empty() && c.groups[0].lower_shift.empty()) << "a tube needs no shift";
+}
+
+TEST(Correspondence, SectionsBeyondTheReachStayEndsAndAreReported) {
+  const auto below = make_level(0, {circle(0, 0, 0.4, 16)});
+  const auto above = make_level(1, {circle(5.6, 0, 0.2, 10)});  // 5 mm apart, spacing 1: 5 spacings
+  const Correspondence c = correspond(below, above);
+  EXPECT_EQ(kinds(c), (std::vector<TransitionKind>{TransitionKind::kBirth, TransitionKind::kDeath}));
+  ASSERT_EQ(c.near_misses.size(), 2u);  // each is the other's nearest
+  EXPECT_NEAR(c.near_misses[0].gap_mm, 5.0, 1e-3);
+  EXPECT_TRUE(c.near_misses[0].thin);
+  // Within the reach, joined: 3.5 spacings.
+  const auto reached = make_level(1, {circle(4.1, 0, 0.2, 10)});
+  EXPECT_EQ(kinds(correspond(below, reached)), std::vector<TransitionKind>{TransitionKind::kTube});
+  // Far beyond (more than two reaches): an end like any other, not reported.
+  const auto far = make_level(1, {circle(9, 0, 0.2, 10)});
+  EXPECT_TRUE(correspond(below, far).near_misses.empty());
+  // No joins at all when the reach is 0.
+  CorrespondenceOptions none;
+  none.join_reach_spacings = 0;
+  const auto near = make_level(1, {circle(1.2, 0.1, 0.2, 10)});
+  EXPECT_EQ(kinds(correspond(below, near, none)), (std::vector<TransitionKind>{TransitionKind::kBirth, TransitionKind::kDeath}));
+}
+
+TEST(Correspondence, AWideSectionBesideAnotherIsNoThinFeature) {
+  // The blob in the C's mouth is 1 mm from the C but 4 mm wide at least.
+  const Correspondence c =
+      correspond(make_level(0, {test::c_shape(10, 3, 3)}), make_level(1, {rectangle(0, -2, 8, 2)}));
+  EXPECT_TRUE(std::all_of(c.groups.begin(), c.groups.end(), [](const Group& g) { return g.joins.empty(); }));
+  ASSERT_FALSE(c.near_misses.empty());
+  EXPECT_FALSE(c.near_misses[0].thin);
+}
+
+TEST(Correspondence, ATipWhoseShiftWouldOverlapItsOwnLevelIsNotJoined) {
+  // The body above reaches as far as the body below: moved into the one
+  // below at mid-slab, the tip would overlap the one above too.
+  const auto below = make_level(0, {circle(0, 0, 10, 60)});
+  const auto above = make_level(1, {circle(0, 0, 10, 60, 0.01), circle(10.8, 0, 0.3, 12)});
+  const Correspondence c = correspond(below, above);
+  for (const Group& g : c.groups) EXPECT_TRUE(g.joins.empty());
+  ASSERT_EQ(c.near_misses.size(), 1u);
+  EXPECT_TRUE(c.near_misses[0].thin);
+  EXPECT_NEAR(c.near_misses[0].gap_mm, 0.5, 1e-3);
 }
 
 }  // namespace

@@ -11,10 +11,13 @@ Region rect(double x0, double y0, double x1, double y1) { return {{{x0, y0}, {x1
 Region c_shape() { return {{{0, 0}, {10, 0}, {10, 3}, {3, 3}, {3, 7}, {10, 7}, {10, 10}, {0, 10}}, {}}; }
 
 TEST(Likeness, MeasuresOfOverlappingSquares) {
+  // The squares share two edges: the overlay moves one by 1e-12 of their
+  // size to put the boundaries in general position (likeness.cpp), so the
+  // figures are exact to about that.
   const Likeness l = likeness({rect(0, 0, 10, 10)}, {rect(5, 0, 15, 10)});
   EXPECT_NEAR(l.intersection_area, 50, 1e-9);
   EXPECT_NEAR(l.union_area, 150, 1e-9);
-  EXPECT_NEAR(l.iou, 1.0 / 3, 1e-12);
+  EXPECT_NEAR(l.iou, 1.0 / 3, 1e-11);
   EXPECT_NEAR(l.first_only_area, 50, 1e-9);
   EXPECT_NEAR(l.second_only_area, 50, 1e-9);
   EXPECT_NEAR(l.centroid_distance, 5, 1e-12);

@@ -2,6 +2,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -128,6 +129,70 @@ TEST(MeshIoCgal, ReadsTheElephant) {
   const TriangleMesh mesh = read_mesh_file(fs::path(LAMINA_CGAL_MESHES) / "elephant.off");
   EXPECT_GT(mesh.triangles.size(), 1000u);
   EXPECT_TRUE(check_mesh(mesh).closed);
+}
+
+// Rounding to float32 on purpose (issue 20): two tetrahedra whose facing
+// faces are 1e-6 mm apart at x = 100 mm (float32 steps by 7.6e-6 mm there).
+// Rounded, they would overlap; the PLY keeps double precision instead, and
+// the STL, which cannot, is refused with a clear error.
+TriangleMesh near_touching_tetrahedra() {
+  TriangleMesh mesh;
+  const double gap = 1e-6;
+  mesh.vertices = {{99, 0, 0}, {100, 0, 0}, {100, 1, 0}, {100, 0, 1},
+                   {100 + gap, 0.1, 0.1}, {101, 0.1, 0.1}, {100 + gap, 0.6, 0.1}, {100 + gap, 0.1, 0.6}};
+  // Outward: each tetrahedron's fourth corner sees three faces, all turned out.
+  mesh.triangles = {{0, 2, 1}, {0, 1, 3}, {0, 3, 2}, {1, 2, 3}, {4, 6, 5}, {4, 5, 7}, {4, 7, 6}, {5, 6, 7}};
+  for (auto& t : mesh.triangles) {
+    const Point3 &a = mesh.vertices[t[0]], &b = mesh.vertices[t[1]], &c = mesh.vertices[t[2]];
+    const double nx = (b.y - a.y) * (c.z - a.z) - (b.z - a.z) * (c.y - a.y);
+    const double ny = (b.z - a.z) * (c.x - a.x) - (b.x - a.x) * (c.z - a.z);
+    const double nz = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+    const std::size_t first = t[0] < 4 ? 0 : 4;
+    double cx = 0, cy = 0, cz = 0;
+    for (std::size_t k = first; k < first + 4; ++k) cx += mesh.vertices[k].x / 4, cy += mesh.vertices[k].y / 4, cz += mesh.vertices[k].z / 4;
+    if (nx * (a.x - cx) + ny * (a.y - cy) + nz * (a.z - cz) < 0) std::swap(t[1], t[2]);
+  }
+  return mesh;
+}
+
+TEST_F(MeshIo, RoundingThatWouldBreakTheMeshKeepsThePlyInDouble) {
+  const TriangleMesh mesh = near_touching_tetrahedra();
+  ASSERT_EQ(check_mesh(mesh).self_intersections, 0u);
+  TriangleMesh rounded = mesh;
+  for (Point3& v : rounded.vertices) v = {to_float_grid(v.x), to_float_grid(v.y), to_float_grid(v.z)};
+  ASSERT_GT(check_mesh(rounded).self_intersections, 0u) << "the case must be one that float32 breaks";
+  write_mesh_file(mesh, file("near.ply"));
+  std::ifstream in(file("near.ply"), std::ios::binary);
+  std::string header;
+  std::getline(in, header, 'e');  // up to "element"
+  std::string all((std::istreambuf_iterator<char>(in)), {});
+  EXPECT_NE(all.find("property double x"), std::string::npos);
+  const TriangleMesh back = read_mesh_file(file("near.ply"));
+  ASSERT_EQ(back.vertices.size(), mesh.vertices.size());
+  for (std::size_t v = 0; v < mesh.vertices.size(); ++v) EXPECT_EQ(back.vertices[v], mesh.vertices[v]);
+  const MeshCheck c = check_mesh(back);
+  EXPECT_TRUE(c.closed && c.manifold && c.outward);
+  EXPECT_EQ(c.self_intersections, 0u);
+  try {
+    write_mesh_file(mesh, file("near.stl"));
+    FAIL() << "an STL that rounding breaks must be refused";
+  } catch (const MeshIoError& e) {
+    EXPECT_NE(std::string(e.what()).find("near.stl"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("float32"), std::string::npos) << e.what();
+  }
+  // OFF and OBJ print every digit: exact.
+  for (const char* name : {"near.off", "near.obj"}) {
+    write_mesh_file(mesh, file(name));
+    EXPECT_EQ(check_mesh(read_mesh_file(file(name))).self_intersections, 0u) << name;
+  }
+}
+
+TEST_F(MeshIo, AMeshOnTheFloatGridIsWrittenInFloat) {
+  write_mesh_file(tetrahedron_far_away(), file("t.ply"));
+  std::ifstream in(file("t.ply"), std::ios::binary);
+  std::string all((std::istreambuf_iterator<char>(in)), {});
+  EXPECT_NE(all.find("property float x"), std::string::npos);
+  EXPECT_EQ(all.find("property double"), std::string::npos);
 }
 
 }  // namespace

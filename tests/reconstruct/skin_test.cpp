@@ -403,5 +403,61 @@ TEST(Skin, FilledHoleReopensWhenALevelBetweenShowsItsWayOut) {
   EXPECT_EQ(before.triangle_count(), filled.triangles.size());
 }
 
+// A horn's tip beside the body on the level above, overlapping nothing on
+// the level below (issue 20): joined across the slab, one part.
+TEST(Skin, ATiltedFeaturesTipIsJoinedAcrossTheSlab) {
+  const ContourSet contours{{raw_level(0, {circle(0, 0, 10, 60)}),
+                             raw_level(1, {circle(-1, 0, 9, 60), circle(10.8, 0, 0.3, 12)}),
+                             raw_level(2, {circle(-2, 0, 8, 60)})}};
+  for (double reach : {1.0, 0.0}) {
+    SCOPED_TRACE(reach);
+    SkinOptions options;
+    options.join_reach_spacings = reach;
+    Result<Reconstruction> r = reconstruct(contours, options);
+    ASSERT_TRUE(r.ok()) << r.error().message;
+    const MeshCheck check = check_mesh(r.value().mesh);
+    EXPECT_TRUE(check.closed && check.manifold && check.outward);
+    EXPECT_EQ(check.self_intersections, 0u);
+    EXPECT_EQ(check.genus, 0);
+    EXPECT_EQ(check.components, reach > 0 ? 1u : 2u);  // unjoined, the tip is a blob of its own
+    const MeshCheck fast = check_skin(r.value().mesh, r.value().report);
+    EXPECT_EQ(fast.self_intersections, check.self_intersections);
+    EXPECT_EQ(fast.components, check.components);
+    const auto& slab = r.value().report.slabs[0];
+    const bool joined = std::any_of(slab.transitions.begin(), slab.transitions.end(), [](const Transition& t) { return t.joined; });
+    EXPECT_EQ(joined, reach > 0);
+  }
+}
+
+// The skin's coordinates are float32 numbers, so its checks hold for a PLY
+// or STL file as written; contours closer than float32 resolution keep their
+// level in double, and the PLY is then written in double (issue 20).
+TEST(Skin, CoordinatesAreFloat32UnlessRoundingWouldMakeContoursTouch) {
+  auto on_grid = [](const TriangleMesh& mesh) {
+    return std::all_of(mesh.vertices.begin(), mesh.vertices.end(),
+                       [](const Point3& v) { return on_float_grid(v.x) && on_float_grid(v.y) && on_float_grid(v.z); });
+  };
+  // A tilted part far from the origin: crossing points, mid-slab heights.
+  ContourSet apart;
+  for (int k = 0; k < 4; ++k)
+    apart.levels.push_back(raw_level(10.1 + 0.7 * k, {circle(150.3 + 0.4 * k, 140.7, 5 + 0.3 * k, 40, 0.1 * k)}));
+  Result<Reconstruction> a = reconstruct(apart);
+  ASSERT_TRUE(a.ok());
+  EXPECT_TRUE(on_grid(a.value().mesh));
+  // Two walls 2e-6 mm apart at x = 101 mm, where float32 steps by 7.6e-6 mm.
+  ContourSet near;
+  for (int k = 0; k < 3; ++k)
+    near.levels.push_back(raw_level(k, {rectangle(100, 0, 101, 1), rectangle(101 + 2e-6, 0, 102, 1 + 0.1 * k)}));
+  Result<Reconstruction> n = reconstruct(near);
+  ASSERT_TRUE(n.ok()) << n.error().message;
+  EXPECT_FALSE(on_grid(n.value().mesh));
+  const auto& warnings = n.value().report.levels[0].warnings;
+  EXPECT_TRUE(std::any_of(warnings.begin(), warnings.end(), [](const Warning& w) { return w.message.find("float32") != std::string::npos; }));
+  const MeshCheck check = check_mesh(n.value().mesh);
+  EXPECT_TRUE(check.closed && check.manifold && check.outward);
+  EXPECT_EQ(check.self_intersections, 0u);
+  EXPECT_EQ(check.components, 2u);
+}
+
 }  // namespace
 }  // namespace lamina::reconstruct

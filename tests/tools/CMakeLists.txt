@@ -31,3 +31,10 @@ lamina_add_executable(lamina-meshcheck
 )
 target_compile_options(lamina-meshcheck PRIVATE ${lamina_uninstrumented})
 target_link_options(lamina-meshcheck PRIVATE -fno-sanitize=all)
+
+# lamina-slice writes a mesh's exact sections as a contour file: the input
+# tests/tools/vtk_compare.py gives both lamina-reconstruct and VTK.
+lamina_add_executable(lamina-slice
+  SOURCES slice_main.cpp
+  DEPS lamina_reconstruct
+)
