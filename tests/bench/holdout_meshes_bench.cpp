@@ -14,6 +14,9 @@
 // the file holds it) and counts its self-intersections with the full pairwise
 // test: `ply_self_x`; and check_skin's count (the slabs', no second test):
 // `skin_self_x`.
+//
+// --join-reach=SPACINGS sets SkinOptions::join_reach_spacings (0: no joins),
+// to see what the joins of thin tilted features change on these meshes.
 
 #include <algorithm>
 #include <array>
@@ -23,6 +26,7 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <tuple>
 #include <vector>
 
@@ -89,6 +93,11 @@ std::vector<Holdout> holdout_meshes() {
   return out;
 }
 
+rc::SkinOptions& skin_options() {
+  static rc::SkinOptions options;
+  return options;
+}
+
 struct Row {
   bool right = false, valid = false;
 };
@@ -107,7 +116,7 @@ void holdout(benchmark::State& state, Holdout mesh, std::size_t levels) {
   }
   std::optional<rc::Result<rc::Reconstruction>> reconstructed;
   for (auto _ : state) {
-    reconstructed.emplace(rc::reconstruct(slices.contours));
+    reconstructed.emplace(rc::reconstruct(slices.contours, skin_options()));
     benchmark::DoNotOptimize(*reconstructed);
   }
   const rc::Result<rc::Reconstruction>& result = *reconstructed;
@@ -150,6 +159,15 @@ void holdout(benchmark::State& state, Holdout mesh, std::size_t levels) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  const std::string_view reach_flag = "--join-reach=";
+  for (int i = 1; i < argc; ++i) {
+    const std::string_view arg = argv[i];
+    if (!arg.starts_with(reach_flag)) continue;
+    skin_options().join_reach_spacings = std::stod(std::string(arg.substr(reach_flag.size())));
+    std::printf("join reach %g spacings\n", skin_options().join_reach_spacings);
+    for (int j = i; j + 1 < argc; ++j) argv[j] = argv[j + 1];
+    --argc, --i;
+  }
   for (const Holdout& mesh : holdout_meshes())
     for (std::size_t levels : {60u, 120u})
       benchmark::RegisterBenchmark((mesh.name + "/" + std::to_string(levels)).c_str(), holdout, mesh, levels)

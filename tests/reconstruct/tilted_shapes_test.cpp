@@ -29,8 +29,8 @@ struct OpenGap {
 };
 
 // Measured on this branch (see the test output): sections farther apart
-// than the join reach (one spacing), or too wide along the gap to count
-// as a thin feature, stay separate ends.
+// than the join reach (tan 75 degrees = 3.73 spacings, SkinOptions), or
+// too wide to count as a thin feature, stay separate ends.
 constexpr OpenGap k_open_gaps[] = {
     {"", ""},  // placeholder: filled from the measured run
 };

@@ -3,7 +3,7 @@
 
     tests/tools/vtk_compare.py BUILD_DIR [--meshes NAME,...] [--levels 60,120] [--runs 5]
                                [--voxel SPACINGS,...] [--min-points N] [--max-points N]
-                               [--reconstruct PATH]
+                               [--reconstruct PATH] [--hausdorff]
 
 For each mesh (CGAL's data in BUILD_DIR/cgal-data/data/meshes, scaled to 100 mm
 as in the tests) and level count: lamina-slice writes the exact sections at
@@ -20,9 +20,18 @@ voxels) and the levels at consecutive integers z: the levels become z = index
 --voxel level spacings (default 1, 0.5, 0.4 and 0.25: the voxel edge one
 spacing, half, 0.4 and a quarter). Its output is scaled back to mm (SetSpacing). The
 triangle counts are printed beside the times: a finer voxel costs VTK more time
-and gives more triangles. At 0.4 spacings VTK makes about six times Lamina's
-triangles, the setting of issue 20's comparison ("about a sixth of its
-triangles").
+and gives more triangles. At 1 spacing VTK makes 4.5 to 7.3 times Lamina's
+triangles on the development meshes (femur: 0.6 times), which matches issue
+20's comparison ("about a sixth of its triangles"); at 0.4 spacings it makes
+11 to 27 times as many. Report every column, not the kindest.
+
+With --hausdorff, each case also gets the symmetric Hausdorff distance of
+lamina-reconstruct's PLY and of VTK's output (its z put back at the levels'
+heights) to the original mesh as lamina-slice scaled it, in % of the
+original's bounding-box diagonal. Both are measured alike with VTK's
+vtkHausdorffDistancePointSetFilter, point to cell: every vertex of each mesh
+to the other's surface. That is a lower bound of the true distance (a dense
+sampling can only find more), the same bound for both.
 
 Prints one line per case and a summary; exit status 0 (the caller judges).
 Debian's python3-vtk9 (scripts/install-deps) runs under /usr/bin/python3.
@@ -80,15 +89,73 @@ def vtk_input(levels, voxel_mm):
     return data
 
 
-def time_vtk(data, voxel_mm, spacing_mm):
-    """(CPU s, wall s, triangles) of one Update() of a fresh filter."""
+def time_vtk(data):
+    """(CPU s, wall s, triangles, output) of one Update() of a fresh filter.
+
+    The spacing stays 1: the filter puts its output at its grid's origin plus
+    index times the spacing, the origin half a voxel below the input's least
+    x and y, so any other spacing shifts it by that origin times (spacing - 1).
+    The output is in voxels and level indices; to_mm() scales it back."""
     f = vtk.vtkVoxelContoursToSurfaceFilter()
     f.SetInputData(data)
-    f.SetSpacing(voxel_mm, voxel_mm, spacing_mm)
+    f.SetSpacing(1, 1, 1)
     cpu, wall = time.process_time(), time.perf_counter()
     f.Update()
     cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
-    return cpu, wall, f.GetOutput().GetNumberOfPolys()
+    return cpu, wall, f.GetOutput().GetNumberOfPolys(), f.GetOutput()
+
+
+def to_mm(mesh, voxel_mm, spacing_mm, z0_mm):
+    """VTK's output (voxels, level indices) in mm."""
+    t = vtk.vtkTransform()
+    t.Translate(0, 0, z0_mm)
+    t.Scale(voxel_mm, voxel_mm, spacing_mm)
+    f = vtk.vtkTransformPolyDataFilter()
+    f.SetInputData(mesh)
+    f.SetTransform(t)
+    f.Update()
+    return f.GetOutput()
+
+
+def read_off_scaled(path, size_mm=100.0):
+    """An OFF mesh scaled about the origin to a largest extent of size_mm, as lamina-slice scales it."""
+    with open(path) as f:
+        words = [w for line in f for w in line.split('#')[0].split()]
+    if words[0] != 'OFF':
+        raise ValueError(f'{path}: not an OFF file')
+    nv, nf, i = int(words[1]), int(words[2]), 4
+    xyz = [tuple(float(w) for w in words[i + 3 * k:i + 3 * k + 3]) for k in range(nv)]
+    i += 3 * nv
+    scale = size_mm / max(max(p[a] for p in xyz) - min(p[a] for p in xyz) for a in range(3))
+    points = vtk.vtkPoints()
+    for p in xyz:
+        points.InsertNextPoint(p[0] * scale, p[1] * scale, p[2] * scale)
+    polys = vtk.vtkCellArray()
+    for _ in range(nf):
+        n = int(words[i])
+        polys.InsertNextCell(n)
+        for j in range(n):
+            polys.InsertCellPoint(int(words[i + 1 + j]))
+        i += 1 + n
+    mesh = vtk.vtkPolyData()
+    mesh.SetPoints(points)
+    mesh.SetPolys(polys)
+    return mesh
+
+
+def hausdorff_mm(a, b):
+    """Symmetric Hausdorff distance, every vertex of each to the other's surface."""
+    h = vtk.vtkHausdorffDistancePointSetFilter()
+    h.SetInputData(0, a)
+    h.SetInputData(1, b)
+    h.SetTargetDistanceMethodToPointToCell()
+    h.Update()
+    return h.GetOutput(0).GetFieldData().GetArray('HausdorffDistance').GetValue(0)
+
+
+def diagonal(mesh):
+    b = mesh.GetBounds()
+    return sum((b[2 * a + 1] - b[2 * a]) ** 2 for a in range(3)) ** 0.5
 
 
 def time_lamina(reconstruct, contours, out_dir):
@@ -115,6 +182,7 @@ def main():
     parser.add_argument('--reconstruct', help='lamina-reconstruct to time (default: the one in BUILD_DIR)')
     parser.add_argument('--min-points', type=int, default=10000)
     parser.add_argument('--max-points', type=int, default=70000)
+    parser.add_argument('--hausdorff', action='store_true', help='also each mesh\'s Hausdorff distance to the original')
     args = parser.parse_args()
     build = os.path.abspath(args.build_dir)
     slicer = os.path.join(build, 'tests', 'tools', 'lamina-slice')
@@ -125,6 +193,7 @@ def main():
     print(f'{"mesh":<14} {"levels":>6} {"points":>7} | {"wall ms":>9} {"cpu ms":>7} {"tris":>7} |'
           + ''.join(f' {"vtk@" + str(v) + "h ms":>13} {"tris":>8} {"ratio":>6} |' for v in voxels))
     ratios = {v: [] for v in voxels}
+    distances = {'lamina': [], **{v: [] for v in voxels}}
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.meshes.split(','):
             for levels in [int(n) for n in args.levels.split(',')]:
@@ -137,14 +206,14 @@ def main():
                     continue
                 spacing = (data_levels[-1][0] - data_levels[0][0]) / (len(data_levels) - 1)
                 inputs = {v: vtk_input(data_levels, v * spacing) for v in voxels}
-                lamina_ms, lamina_cpu, vtk_cpu, vtk_tris = [], [], {v: [] for v in voxels}, {}
+                lamina_ms, lamina_cpu, vtk_cpu, vtk_tris, vtk_out = [], [], {v: [] for v in voxels}, {}, {}
                 topology = None
                 for _ in range(args.runs):  # alternately: both see the same load
                     total, cpu, tris, topology = time_lamina(reconstruct, contours, tmp)
                     lamina_ms.append(total)
                     lamina_cpu.append(cpu * 1000)
                     for v in voxels:
-                        c, _, t = time_vtk(inputs[v], v * spacing, spacing)
+                        c, _, t, vtk_out[v] = time_vtk(inputs[v])
                         vtk_cpu[v].append(c * 1000)
                         vtk_tris[v] = t
                 lamina = statistics.median(lamina_cpu)
@@ -154,6 +223,20 @@ def main():
                     vtk_ms = statistics.median(vtk_cpu[v])
                     ratios[v].append(vtk_ms / lamina)
                     line += f' {vtk_ms:>13.1f} {vtk_tris[v]:>8} {vtk_ms / lamina:>6.2f} |'
+                if args.hausdorff:
+                    original = read_off_scaled(os.path.join(meshes, name + '.off'))
+                    diag = diagonal(original) / 100  # one percent
+                    ply = vtk.vtkPLYReader()
+                    ply.SetFileName(os.path.join(tmp, 'skin.ply'))
+                    ply.Update()
+                    h = hausdorff_mm(original, ply.GetOutput()) / diag
+                    distances['lamina'].append(h)
+                    line += f' H% lamina {h:.2f}, vtk'
+                    for v in voxels:
+                        h = hausdorff_mm(original, to_mm(vtk_out[v], v * spacing, spacing, data_levels[0][0])) / diag
+                        distances[v].append(h)
+                        line += f' @{v}h {h:.2f}'
+                    line += ' |'
                 line += (f' genus {topology["genus"]}, {topology["components"]} part(s), '
                          f'{topology["self_intersections"]} self-intersections')
                 print(line, flush=True)
@@ -161,6 +244,11 @@ def main():
         if ratios[v]:
             print(f'voxel {v} spacings: VTK filter time / lamina whole run: min {min(ratios[v]):.2f}, '
                   f'median {statistics.median(ratios[v]):.2f}, max {max(ratios[v]):.2f} over {len(ratios[v])} cases')
+    for key, values in distances.items():
+        if values:
+            label = 'lamina' if key == 'lamina' else f'vtk at voxel {key} spacings'
+            print(f'Hausdorff, % of the bounding-box diagonal, {label}: median {statistics.median(values):.2f}, '
+                  f'max {max(values):.2f} over {len(values)} cases')
     return 0
 
 
