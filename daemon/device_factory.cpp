@@ -147,6 +147,9 @@ protocol::DeviceSummary device_summary(const Config& config, const drivers::Devi
                             ? "tcp:" + config.machine.modbus.host + ":" + std::to_string(config.machine.modbus.port)
                             : "rtu:" + config.machine.serial.device;
       break;
+    case DriverKind::ippdme:
+      device.endpoint = "tcp:" + config.machine.ippdme.host + ":" + std::to_string(config.machine.ippdme.port);
+      break;
   }
   device.name = info.name;
   return device;
