@@ -255,13 +255,25 @@ AssembledLevel assemble_level(const std::vector<LevelHit>& hits, double z, const
         ++k;
       }
     }
-    // Spikes: a hit far off the line of its two neighbours.
+    // Spikes: a hit far off the line of its two neighbours, where the
+    // contour without it runs smooth: each neighbour then lies close to the
+    // line of its own neighbours (a spike goes out and comes back). The
+    // contour's own bend (a curve's sagitta, a corner) is not a spike: its
+    // hits stay off their lines when one of them goes. Without that second
+    // test a spike distance below the bend ate every contour, one "spike"
+    // after the next (0.05 mm on a 20 mm sphere probed every 3 mm, 2 mm on a
+    // 40 mm box: no level left, the scan a fault).
+    auto at = [&](std::size_t k) -> const Point2& { return points[chain[k % chain.size()]]; };
     for (bool removed = true; removed && chain.size() >= min_points;) {
       removed = false;
       for (std::size_t k = 0; k < chain.size() && chain.size() >= min_points; ++k) {
-        const Point2& prev = points[chain[(k + chain.size() - 1) % chain.size()]];
-        const Point2& next = points[chain[(k + 1) % chain.size()]];
-        if (distance_to_segment(points[chain[k]], prev, next) > spike) {
+        const std::size_t n = chain.size();
+        const double off = distance_to_segment(at(k), at(k + n - 1), at(k + 1));
+        if (off <= spike) continue;
+        const double bend = n < 5 ? 0
+                                  : std::max(distance_to_segment(at(k + n - 1), at(k + n - 2), at(k + 1)),
+                                             distance_to_segment(at(k + 1), at(k + n - 1), at(k + 2)));
+        if (off > 2 * bend) {
           chain.erase(chain.begin() + static_cast<std::ptrdiff_t>(k));
           ++out.outliers;
           removed = true;

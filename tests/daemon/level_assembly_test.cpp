@@ -115,6 +115,33 @@ TEST(LevelAssembly, IsolatedHitsAndSpikesAreRejected) {
   EXPECT_EQ(level.outliers, 2u);
 }
 
+TEST(LevelAssembly, ASpikeDistanceBelowTheContoursOwnBendKeepsTheContour) {
+  // A tight spike distance: far below the sagitta of a 9 mm circle probed
+  // every 3 mm (0.5 mm) and the corners of a 40 mm square probed every
+  // 3 mm, off the grid. The bend is the part's, not a spike: every hit stays.
+  AssemblyOptions tight = spacing(3, true);
+  tight.outlier_distance = 0.05;
+  const auto round = assemble_level(circle(0, 0, 9, 19, 0), 0, k_flat, tight);
+  ASSERT_EQ(round.contours.size(), 1u);
+  EXPECT_EQ(round.contours[0].points.size(), 19u);
+  EXPECT_EQ(round.outliers, 0u);
+  std::vector<LevelHit> square;
+  const auto side = [&](double x0, double y0, double dx, double dy) {
+    for (double t = 1.3; t < 40; t += 3) square.push_back({{x0 + t * dx, y0 + t * dy, 0}, {-dy, dx, 0}});
+  };
+  side(-20, -20, 1, 0), side(20, -20, 0, 1), side(20, 20, -1, 0), side(-20, 20, 0, -1);
+  const auto box = assemble_level(square, 0, k_flat, tight);
+  ASSERT_EQ(box.contours.size(), 1u);
+  EXPECT_EQ(box.contours[0].points.size(), square.size());
+  // A real spike still goes, at that distance.
+  auto spiked = circle(0, 0, 30, 63, 0);
+  spiked[20].position = {spiked[20].position.x * 0.9, spiked[20].position.y * 0.9, 0};  // 3 mm in
+  const auto level = assemble_level(spiked, 0, k_flat, tight);
+  ASSERT_EQ(level.contours.size(), 1u);
+  EXPECT_EQ(level.contours[0].points.size(), 62u);
+  EXPECT_EQ(level.outliers, 1u);
+}
+
 TEST(LevelAssembly, AGapFromMissedTouchesIsClosedAndReported) {
   auto hits = circle(0, 0, 30, 94, 0);
   hits.erase(hits.begin() + 10, hits.begin() + 14);  // ~10 mm without hits
