@@ -405,7 +405,6 @@ void read_probe(Table& t, ProbeConfig& p) {
 /// the configured values, and a field the plan leaves out keeps its value).
 void read_scan(Table& t, Config& config, bool plan) {
   ScanConfig& s = config.scan;
-  const ScanConfig configured = s;
   const MachineConfig& m = config.machine;
   const auto normal = t.vector<3>("normal", {s.normal.x, s.normal.y, s.normal.z});
   const auto frame = make_plane_frame({normal[0], normal[1], normal[2]});
@@ -448,10 +447,13 @@ void read_scan(Table& t, Config& config, bool plan) {
   if (!arm && s.strategy == ScanStrategy::trace)
     t.fail("strategy", "\"trace\" is for arms (machine.kind = \"arm\"); a table uses contour-follow or radial");
 
-  // The region defaults to the envelope seen along the normal; a plan that
-  // keeps the configured normal keeps the configured region too.
+  // The region defaults to the envelope seen along the normal. A plan keeps
+  // the configured region, whatever normal it names, read in the plane of
+  // that normal: what a `normal` line added to the file's [scan] does. (The
+  // whole envelope seen along a tilted normal reaches outside the envelope
+  // on the lowest levels, so LevelPlan would refuse such a plan.)
   const auto box = plane_box(m.envelope, *frame);
-  const bool keep_region = plan && s.normal == configured.normal;
+  const bool keep_region = plan;
   const auto rmin = t.vector<2>("region_min", keep_region ? std::array<double, 2>{s.region_min[0], s.region_min[1]}
                                                           : std::array<double, 2>{box[0], box[1]});
   const auto rmax = t.vector<2>("region_max", keep_region ? std::array<double, 2>{s.region_max[0], s.region_max[1]}

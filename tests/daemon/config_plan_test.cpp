@@ -77,13 +77,24 @@ TEST(ConfigPlan, EveryFieldOfTheScanTableIsRead) {
   EXPECT_TRUE(s.curvature_spacing);
 }
 
-TEST(ConfigPlan, ATiltedNormalSearchesTheEnvelopeAlongIt) {
-  // The configured region is in the frame of the configured normal: a plan
-  // with another normal and no region searches the whole envelope again.
-  const ScanConfig s = apply(R"({"normal": [1, 0, 0], "z_min": 10, "z_max": 290})");
-  EXPECT_DOUBLE_EQ(s.normal.x, 1.0);
-  EXPECT_GT(s.region_max[0] - s.region_min[0], 199.0);
-  EXPECT_GT(s.region_max[1] - s.region_min[1], 199.0);
+TEST(ConfigPlan, APostedNormalKeepsTheConfiguredRegionAsTheFileDoes) {
+  // A `normal` line added to the file's [scan] keeps the file's region lines,
+  // read in the plane of the new normal; a posted normal does the same.
+  const ScanConfig s = apply(R"({"normal": [0, 0.05, 1]})");
+  EXPECT_DOUBLE_EQ(s.region_min[0], 50);
+  EXPECT_DOUBLE_EQ(s.region_min[1], 60);
+  EXPECT_DOUBLE_EQ(s.region_max[0], 250);
+  EXPECT_DOUBLE_EQ(s.region_max[1], 240);
+  // A region posted with it replaces what it names.
+  const ScanConfig r = apply(R"({"normal": [1, 0, 0], "z_min": 10, "z_max": 290, "region_max": [250, 190]})");
+  EXPECT_DOUBLE_EQ(r.normal.x, 1.0);
+  EXPECT_DOUBLE_EQ(r.region_min[0], 50);
+  EXPECT_DOUBLE_EQ(r.region_min[1], 60);
+  EXPECT_DOUBLE_EQ(r.region_max[0], 250);
+  EXPECT_DOUBLE_EQ(r.region_max[1], 190);
+  // A kept region the new normal's envelope does not hold says so.
+  expect_error(R"({"normal": [1, 0, 0], "z_min": 10, "z_max": 290})", "scan.region_max", 1,
+               "lies outside the envelope on v (envelope to 200)", true);
 }
 
 TEST(ConfigPlan, TheConfigsLimitsHold) {
