@@ -712,21 +712,42 @@ protected:
 };
 
 /// One [scan] field: its value in a posted plan, and the [scan] lines that
-/// configure the same in the file (replacing the base's line of that key).
+/// configure the same in the file (replacing the base's lines of those keys),
+/// on a base config and part where the field changes the scan.
 struct PlanField {
   const char* name;
   nlohmann::json value;
   std::string lines;
-  const char* strategy = "radial";  ///< the base config's
+  const char* strategy;   ///< the base config's
+  std::string base_lines;  ///< [scan] lines of the base (replacing its own)
+  std::string part;        ///< the [sim] part lines, placed at (150, 150, 0)
 };
 
-std::string with_scan_lines(std::string text, const std::string& key, const std::string& lines) {
+PlanField field(const char* name, nlohmann::json value, std::string lines, const char* strategy = "radial",
+                std::string base_lines = "", std::string part = "object = \"sphere:20\"\n") {
+  return {name, std::move(value), std::move(lines), strategy, std::move(base_lines), std::move(part)};
+}
+
+/// CGAL's handle.off, 60 mm long: a slot that the upper level closes over
+/// between 18 and 22 mm asks for a level (adaptive refinement).
+std::string handle_part() {
+  return "object = \"" + std::string(LAMINA_CGAL_MESHES) + "/handle.off\"\nscale = 60\n";
+}
+
+/// `text` with `lines` in its [scan] table, in place of the lines there of
+/// the keys `lines` sets (and of spacing, when levels replaces it).
+std::string with_scan_lines(std::string text, const std::string& lines) {
   const auto scan = text.find("[scan]\n") + 7;
-  // The base's own line of the key goes (and spacing, when levels replaces it).
-  for (const std::string& old : {key, key == "levels" ? std::string("spacing") : std::string()}) {
-    if (old.empty()) continue;
-    const auto at = text.find("\n" + old + " = ", scan);
-    if (at != std::string::npos) text.erase(at + 1, text.find('\n', at + 1) - at);
+  std::vector<std::string> keys;
+  for (std::size_t at = 0; at < lines.size(); at = lines.find('\n', at) + 1) {
+    keys.push_back(lines.substr(at, lines.find(" = ", at) - at));
+    if (keys.back() == "levels") keys.push_back("spacing");
+  }
+  for (const auto& key : keys) {
+    // From the newline that ends the [scan] header: the table's first line too.
+    const auto at = text.find("\n" + key + " = ", scan - 1);
+    const auto end = text.find("\n[", scan - 1);
+    if (at != std::string::npos && at < end) text.erase(at + 1, text.find('\n', at + 1) - at);
   }
   return text.insert(scan, lines);
 }
@@ -739,7 +760,9 @@ class ScanPlanFieldTest : public ScanPlanTest, public ::testing::WithParamInterf
 // configured plan without it does.
 TEST_P(ScanPlanFieldTest, APostedFieldDoesWhatTheSameFieldInTheConfigDoes) {
   const PlanField& field = GetParam();
-  const std::string base = config_text(dir_ / "state", 0, field.strategy);
+  std::string base = with_scan_lines(config_text(dir_ / "state", 0, field.strategy), field.base_lines);
+  const std::string sphere = "object = \"sphere:20\"\n";
+  base.replace(base.find(sphere), sphere.size(), field.part);
   const Outcome configured = run(base, std::nullopt);
   const Outcome posted = run(base, nlohmann::json{{field.name, field.value}});
   const auto status = record_->status();
@@ -757,7 +780,7 @@ TEST_P(ScanPlanFieldTest, APostedFieldDoesWhatTheSameFieldInTheConfigDoes) {
   } else {
     EXPECT_EQ(shown[field.name], field.value) << shown.dump();
   }
-  const Outcome in_file = run(with_scan_lines(base, field.name, field.lines), std::nullopt);
+  const Outcome in_file = run(with_scan_lines(base, field.lines), std::nullopt);
   ASSERT_FALSE(posted.hits.empty());
   EXPECT_TRUE(posted == in_file) << field.name << ": the posted plan and the config differ (" << posted.hits.size()
                                  << " vs " << in_file.hits.size() << " hits, " << posted.levels.size() << " vs "
@@ -767,18 +790,28 @@ TEST_P(ScanPlanFieldTest, APostedFieldDoesWhatTheSameFieldInTheConfigDoes) {
 
 INSTANTIATE_TEST_SUITE_P(
     EveryScanField, ScanPlanFieldTest,
-    ::testing::Values(PlanField{"normal", {0, 0.05, 1}, "normal = [0, 0.05, 1]\n"},
-                      PlanField{"z_min", 10.0, "z_min = 10.0\n"}, PlanField{"z_max", 30.0, "z_max = 30.0\n"},
-                      PlanField{"spacing", 6.0, "spacing = 6.0\n"}, PlanField{"levels", 5, "levels = 5\n"},
-                      PlanField{"strategy", "contour-follow", "strategy = \"contour-follow\"\n"},
-                      PlanField{"point_spacing", 2.0, "point_spacing = 2.0\n"},
-                      PlanField{"region_min", {140, 110}, "region_min = [140, 110]\n"},
-                      PlanField{"region_max", {190, 160}, "region_max = [190, 160]\n"},
-                      PlanField{"adaptive", true, "adaptive = true\n", "contour-follow"},
-                      PlanField{"max_refine_depth", 0, "max_refine_depth = 0\nadaptive = true\n", "contour-follow"},
-                      PlanField{"gap_factor", 1.1, "gap_factor = 1.1\n"},
-                      PlanField{"outlier_distance", 0.05, "outlier_distance = 0.05\n"},
-                      PlanField{"curvature_spacing", true, "curvature_spacing = true\n", "contour-follow"}),
+    // Levels along the tilted normal: at z = 2 the region's far side
+    // (y = 190) would lie 3.5 mm under the table, so they start at 10.
+    ::testing::Values(field("normal", {0, 0.05, 1}, "normal = [0, 0.05, 1]\n", "radial", "z_min = 10.0\n"),
+                      field("z_min", 10.0, "z_min = 10.0\n"), field("z_max", 30.0, "z_max = 30.0\n"),
+                      field("spacing", 6.0, "spacing = 6.0\n"), field("levels", 5, "levels = 5\n"),
+                      field("strategy", "contour-follow", "strategy = \"contour-follow\"\n"),
+                      field("point_spacing", 2.0, "point_spacing = 2.0\n"),
+                      field("region_min", {140, 110}, "region_min = [140, 110]\n"),
+                      field("region_max", {190, 160}, "region_max = [190, 160]\n"),
+                      // Refinement needs a slab that asks for a level: the sphere has none.
+                      field("adaptive", true, "adaptive = true\n", "contour-follow", "", handle_part()),
+                      field("max_refine_depth", 0, "max_refine_depth = 0\n", "contour-follow",
+                                "adaptive = true\n", handle_part()),
+                      // A box's corners spread radial hits beyond 1.1 point spacings.
+                      field("gap_factor", 1.1, "gap_factor = 1.1\n", "radial", "",
+                                "object = \"box:40,40,30\"\n"),
+                      // False touches the default spike distance (1.5 point spacings) lets through.
+                      field("outlier_distance", 0.05, "outlier_distance = 0.05\n", "radial", "",
+                                "object = \"sphere:20\"\nfaults = \"false-touch=0.03\"\n"),
+                      // Contour-follow shortens its steps at a box's corners.
+                      field("curvature_spacing", true, "curvature_spacing = true\n", "contour-follow", "",
+                                "object = \"box:40,40,30\"\n")),
     [](const auto& info) { return std::string(info.param.name); });
 
 TEST_F(ScanPlanTest, APostedPlanAppliesToItsOwnScanOnly) {
