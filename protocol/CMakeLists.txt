@@ -1,6 +1,7 @@
 # lamina_protocol: HTTP/WebSocket server and client, JSON messages, auth, and
 # the ScanService interface the daemon implements. Beast is included only by
-# server.cpp, http_session.cpp, websocket_session.cpp and client.cpp.
+# server.cpp, session_manager.cpp, request_parser.cpp, http_session.cpp,
+# websocket_session.cpp and client.cpp.
 lamina_add_library(lamina_protocol
   SOURCES
     role.cpp
@@ -11,6 +12,8 @@ lamina_add_library(lamina_protocol
     plan_validation.cpp
     router.cpp
     server.cpp
+    session_manager.cpp
+    request_parser.cpp
     http_session.cpp
     websocket_session.cpp
     client.cpp

@@ -4,6 +4,7 @@
 
 #include <charconv>
 
+#include "protocol/request_parser.hpp"
 #include "protocol/router.hpp"
 #include "protocol/server_internal.hpp"
 
@@ -15,15 +16,13 @@ using tcp = net::ip::tcp;
 
 class HttpSession : public Session, public std::enable_shared_from_this<HttpSession> {
  public:
-  HttpSession(tcp::socket socket, std::shared_ptr<ServerContext> context, bool busy)
-      : stream_(std::move(socket)), executor_(stream_.get_executor()), context_(std::move(context)), busy_(busy) {}
+  HttpSession(tcp::socket socket, std::shared_ptr<ServerContext> context)
+      : stream_(std::move(socket)),
+        executor_(stream_.get_executor()),
+        buffer_(request_buffer_limit(context->options.max_header_bytes)),
+        context_(std::move(context)) {}
 
-  ~HttpSession() override {
-    if (busy_)
-      --context_->busy_sessions;
-    else
-      context_->sessions.remove(this);
-  }
+  ~HttpSession() override { context_->sessions->remove(this); }
 
   void run() {
     net::dispatch(executor_, beast::bind_front_handler(&HttpSession::read_header, shared_from_this()));
@@ -38,12 +37,12 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
 
  private:
   void read_header() {
-    parser_.emplace();
-    parser_->header_limit(context_->options.max_header_bytes);
-    parser_->body_limit(context_->options.max_body_bytes);
+    parser_.emplace(context_->options.max_header_bytes, context_->options.max_body_bytes);
     // One deadline for the whole header: a client trickling a byte a minute
-    // is closed when it expires, however many bytes it sent.
-    stream_.expires_after(first_request_ ? context_->options.header_timeout : context_->options.idle_timeout);
+    // is closed when it expires, however many bytes it sent. A connection
+    // that has shown no valid token gets the short one, kept alive or not.
+    const bool trusted = context_->sessions->role_of(this).has_value();
+    stream_.expires_after(trusted && !first_request_ ? context_->options.idle_timeout : context_->options.header_timeout);
     http::async_read_header(stream_, buffer_, *parser_,
                             beast::bind_front_handler(&HttpSession::on_header, shared_from_this()));
   }
@@ -59,16 +58,18 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
                                    "the body is over the limit of " + std::to_string(context_->options.max_body_bytes) +
                                        " bytes",
                                    "body"));
-    if (ec == http::error::header_limit)
-      return refuse(error_response(431, "header_too_large", "the request header is over the limit"));
+    if (ec == http::error::header_limit || ec == http::error::buffer_overflow) {
+      if (parser_->refusal() == ParseRefusal::field_too_large)
+        return refuse(error_response(431, "header_too_large",
+                                     "a header field is over " + std::to_string(k_max_field_bytes) + " bytes"));
+      return refuse(error_response(431, "header_too_large",
+                                   "the request header is over the limit of " +
+                                       std::to_string(context_->options.max_header_bytes) + " bytes"));
+    }
+    if (ec == http::error::bad_transfer_encoding) return refuse(bad_transfer_encoding());
     if (ec) {
       if (buffer_.size() == 0 && ec == net::error::eof) return shutdown();
       return refuse(error_response(400, "bad_request", "malformed HTTP request: " + ec.message()));
-    }
-    if (busy_) {
-      auto busy = error_response(503, "unavailable", "too many connections, retry shortly");
-      busy.headers.emplace_back("Retry-After", "1");
-      return refuse(std::move(busy));
     }
     auto& request = parser_->get();
     const std::string target(request.target());
@@ -81,6 +82,7 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
                                             *context_->tokens, Role::viewer);
     if (decision.refusal && decision.refusal->status == 401 && path.starts_with("/api/"))
       return refuse(*decision.refusal);
+    if (decision.role && !context_->sessions->promote(this, *decision.role)) return refuse(over_budget(*decision.role));
 
     if (const auto length = parser_->content_length(); length && *length > context_->options.max_body_bytes)
       return refuse(error_response(413, "body_too_large",
@@ -108,6 +110,11 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
   void on_body(beast::error_code ec, std::size_t) {
     if (ec == http::error::body_limit)
       return refuse(error_response(413, "body_too_large", "the body is over the limit", "body"));
+    if (ec == http::error::header_limit || ec == http::error::buffer_overflow)
+      return refuse(error_response(431, "trailer_too_large",
+                                   "the chunked trailer (or a chunk header) is over the limit of " +
+                                       std::to_string(context_->options.max_header_bytes) + " bytes"));
+    if (ec == http::error::bad_transfer_encoding) return refuse(bad_transfer_encoding());
     if (ec == beast::error::timeout) {
       context_->logger->debug("closing a connection: the request body did not arrive in time");
       return shutdown();
@@ -140,6 +147,7 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
     if (authorization.empty()) authorization = bearer_from_subprotocols(header(http::field::sec_websocket_protocol));
     AuthDecision decision = authorize(authorization, *context_->tokens, Role::viewer);
     if (decision.refusal) return refuse(std::move(*decision.refusal));
+    if (!context_->sessions->promote(this, *decision.role)) return refuse(over_budget(*decision.role));
     std::optional<std::uint64_t> since;
     if (const auto text = query_value(target, "since")) {
       std::uint64_t value = 0;
@@ -150,7 +158,23 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
     }
     stream_.expires_never();
     upgraded_ = true;
-    start_websocket_session(std::move(stream_), parser_->release(), since, context_);
+    start_websocket_session(std::move(stream_), parser_->release(), since, context_, this);
+  }
+
+  Response over_budget(Role role) const {
+    const std::size_t budget = role == Role::operator_ ? context_->options.max_operator_connections
+                                                       : context_->options.max_connections;
+    auto busy = error_response(503, "unavailable",
+                               std::string("too many ") + to_string(role) + " connections (" + std::to_string(budget) +
+                                   "), retry shortly");
+    busy.headers.emplace_back("Retry-After", "1");
+    return busy;
+  }
+
+  static Response bad_transfer_encoding() {
+    return error_response(400, "bad_request",
+                          "unsupported Transfer-Encoding: send the body with Content-Length or as exactly 'chunked'",
+                          "Transfer-Encoding");
   }
 
   static std::string bearer_from_subprotocols(std::string_view offered) {
@@ -180,7 +204,23 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
   }
 
   void write(Response response, bool keep_alive) {
+    try {
+      prepare(std::move(response), keep_alive);
+    } catch (const std::exception& error) {
+      // A header Beast cannot hold (std::length_error): never out of the handler.
+      context_->logger->error("cannot build a response: {}", error.what());
+      refused_ = true;
+      keep_alive = false;
+      prepare(error_response(500, "internal", "the response could not be built"), false);
+    }
+    keep_alive_ = keep_alive;
+    stream_.expires_after(context_->options.write_timeout);
+    http::async_write(stream_, *response_, beast::bind_front_handler(&HttpSession::on_write, shared_from_this()));
+  }
+
+  void prepare(Response response, bool keep_alive) {
     body_ = std::move(response.body);
+    if (!body_) body_ = std::make_shared<const std::string>();
     response_.emplace();
     response_->result(static_cast<unsigned>(response.status));
     response_->version(11);
@@ -190,9 +230,6 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
     response_->body() = http::span_body<const char>::value_type(body_->data(), body_->size());
     response_->keep_alive(keep_alive);
     if (response.status != 304) response_->prepare_payload();
-    keep_alive_ = keep_alive;
-    stream_.expires_after(context_->options.write_timeout);
-    http::async_write(stream_, *response_, beast::bind_front_handler(&HttpSession::on_write, shared_from_this()));
   }
 
   void on_write(beast::error_code ec, std::size_t) {
@@ -237,7 +274,7 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
   const beast::tcp_stream::executor_type executor_;  ///< the connection's strand
   beast::flat_buffer buffer_;
   std::shared_ptr<ServerContext> context_;
-  std::optional<http::request_parser<http::string_body>> parser_;
+  std::optional<RequestParser> parser_;
   std::optional<http::response<http::span_body<const char>>> response_;
   std::shared_ptr<const std::string> body_;  ///< keeps the span's bytes alive during the write
   std::vector<char> discard_;
@@ -246,17 +283,27 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
   bool keep_alive_ = false;
   bool first_request_ = true;
   bool upgraded_ = false;  ///< strand only: stream_ now belongs to a WebSocket session
-  const bool busy_;  ///< over the connection cap: answer 503 to the first request and close
 };
 
 }  // namespace
 
-void start_http_session(net::ip::tcp::socket socket, std::shared_ptr<ServerContext> context, bool busy) {
-  auto session = std::make_shared<HttpSession>(std::move(socket), context, busy);
-  if (busy)
-    ++context->busy_sessions;
-  else
-    context->sessions.add(session);
+void start_http_session(net::ip::tcp::socket socket, std::shared_ptr<ServerContext> context) {
+  beast::error_code ec;
+  const auto peer = socket.remote_endpoint(ec);
+  if (ec) return;  // gone before we looked: the socket closes with it
+  std::string address;
+  try {
+    address = peer.address().to_string();
+  } catch (const std::exception&) {
+    address = "?";
+  }
+  start_http_session(std::move(socket), std::move(context), std::move(address));
+}
+
+void start_http_session(net::ip::tcp::socket socket, std::shared_ptr<ServerContext> context, std::string address) {
+  auto session = std::make_shared<HttpSession>(std::move(socket), context);
+  if (const std::size_t closed = context->sessions->admit(session, address); closed > 0)
+    context->logger->debug("{} unauthenticated connection(s) closed to admit one from {}", closed, address);
   session->run();
 }
 

@@ -33,21 +33,11 @@ struct Server::Impl : std::enable_shared_from_this<Server::Impl> {
       });
       return;
     }
-    const std::size_t cap = context_->options.max_connections;
-    if (context_->sessions.size() < cap) {
-      start_http_session(std::move(socket), context_);
-    } else if (context_->busy_sessions.load() < k_busy_sessions_max) {
-      context_->logger->warn("connection cap reached ({} open): answering 503", cap);
-      start_http_session(std::move(socket), context_, /*busy=*/true);
-    } else {
-      beast::error_code ignored;  // a flood: not even a 503
-      socket.close(ignored);
-    }
+    // Every connection is admitted: it may be the operator's, from the same
+    // address as a crowd. The budgets make room (SessionManager).
+    start_http_session(std::move(socket), context_);
     do_accept();
   }
-
-  /// Connections beyond the cap that are still being told 503.
-  static constexpr std::size_t k_busy_sessions_max = 64;
 
   net::io_context& io_;
   tcp::acceptor acceptor_;
@@ -60,6 +50,7 @@ Server::Server(net::io_context& io, ServerOptions options, std::shared_ptr<ScanS
                std::shared_ptr<spdlog::logger> logger) {
   auto context = std::make_shared<ServerContext>();
   context->options = std::move(options);
+  context->sessions = std::make_unique<SessionManager>(context->options);
   context->service = std::move(service);
   context->tokens = tokens ? std::move(tokens) : std::make_shared<const TokenStore>();
   context->hub = std::move(hub);
@@ -100,9 +91,9 @@ void Server::stop() {
     impl->acceptor_.close(ignored);
     impl->retry_.cancel();
   });
-  impl_->context_->sessions.close_all();
+  impl_->context_->sessions->close_all();
 }
 
-std::size_t Server::connection_count() const { return impl_->context_->sessions.size(); }
+std::size_t Server::connection_count() const { return impl_->context_->sessions->size(); }
 
 }  // namespace lamina::protocol

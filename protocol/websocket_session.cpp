@@ -21,7 +21,7 @@ class WebSocketSession : public Session, public EventSubscriber, public std::ena
   WebSocketSession(beast::tcp_stream stream, std::shared_ptr<ServerContext> context)
       : ws_(std::move(stream)), context_(std::move(context)) {}
 
-  ~WebSocketSession() override { context_->sessions.remove(this); }
+  ~WebSocketSession() override { context_->sessions->remove(this); }
 
   void run(http::request<http::string_body> request, std::optional<std::uint64_t> since) {
     since_ = since;
@@ -138,9 +138,10 @@ class WebSocketSession : public Session, public EventSubscriber, public std::ena
 }  // namespace
 
 void start_websocket_session(beast::tcp_stream stream, http::request<http::string_body> request,
-                             std::optional<std::uint64_t> since, std::shared_ptr<ServerContext> context) {
+                             std::optional<std::uint64_t> since, std::shared_ptr<ServerContext> context,
+                             Session* http_session) {
   auto session = std::make_shared<WebSocketSession>(std::move(stream), context);
-  context->sessions.add(session);
+  context->sessions->replace(http_session, session);
   session->run(std::move(request), since);
 }
 

@@ -32,6 +32,8 @@ struct Harness {
   explicit Harness(ServerOptions options = {}) {
     options.port = 0;
     options.max_connections = 1024;
+    options.max_unauthenticated_connections = 1024;  // watchers connect faster than their upgrades are served
+    options.max_connections_per_address = 1024;
     hub = std::make_shared<EventHub>();
     service = std::make_shared<testing::FakeScanService>(hub, testing::FakeScanOptions{.run_scans = false});
     auto tokens = std::make_shared<const TokenStore>(TokenStore::parse("viewer " + sha256_hex("bench") + "\n"));

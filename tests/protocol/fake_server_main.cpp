@@ -1,7 +1,8 @@
 // protocol-fake-server: the real protocol Server on top of FakeScanService,
 // for the scenario scripts (curl, python websockets, laminactl).
 // usage: protocol-fake-server --tokens FILE [--port N] [--levels N] [--level-ms MS]
-//          [--header-timeout-ms MS] [--idle-timeout-ms MS] [--max-connections N]
+//          [--header-timeout-ms MS] [--idle-timeout-ms MS] [--max-connections N] [--max-unauthenticated N]
+//          [--max-per-address N]
 //          [--max-body BYTES] [--history N] [--ws-queue N] [--mesh-triangles N]
 // Prints "listening on 127.0.0.1:PORT" once it accepts connections.
 
@@ -48,6 +49,8 @@ int main(int argc, char** argv) {
     else if (arg == "--header-timeout-ms") options.header_timeout = std::chrono::milliseconds(number());
     else if (arg == "--idle-timeout-ms") options.idle_timeout = std::chrono::milliseconds(number());
     else if (arg == "--max-connections") options.max_connections = number();
+    else if (arg == "--max-unauthenticated") options.max_unauthenticated_connections = number();
+    else if (arg == "--max-per-address") options.max_connections_per_address = number();
     else if (arg == "--max-body") options.max_body_bytes = number();
     else if (arg == "--history") hub_options.history_events = number();
     else if (arg == "--ws-queue") options.ws_queue_events = number();

@@ -80,6 +80,14 @@ class ServerTest : public ::testing::Test {
     }
   }
 
+  /// Sends `request` on a fresh connection, then reads until the server closes.
+  std::string exchange(const std::string& request) {
+    tcp::socket socket = connect_raw();
+    boost::system::error_code ec;
+    net::write(socket, net::buffer(request), ec);
+    return read_until_closed(socket);
+  }
+
   bool server_still_serves() {
     try {
       return http_request(client_, "GET", "/api/v1/status").status == 200;
@@ -211,25 +219,290 @@ TEST_F(ServerTest, AnIdleKeepAliveConnectionIsClosed) {
   EXPECT_LT(std::chrono::steady_clock::now() - began, 3s);
 }
 
-TEST_F(ServerTest, BeyondTheConnectionCapNewClientsGet503UntilOthersLeave) {
+/// Opens a connection and has one request served on it, kept alive.
+tcp::socket held_connection(net::io_context& io, std::uint16_t port, const std::string& token, std::string& first_line) {
+  tcp::socket socket(io);
+  socket.connect(tcp::endpoint(net::ip::make_address("127.0.0.1"), port));
+  net::write(socket, net::buffer("GET /api/v1/status HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer " + token + "\r\n\r\n"));
+  std::string reply;
+  char buffer[4096];
+  boost::system::error_code ec;
+  while (reply.find("\r\n\r\n") == std::string::npos && !ec) reply.append(buffer, socket.read_some(net::buffer(buffer), ec));
+  first_line = reply.substr(0, reply.find("\r\n"));
+  return socket;
+}
+
+TEST_F(ServerTest, BeyondTheViewerBudgetAViewerGets503AndTheOperatorIsServed) {
   ServerOptions options = test_options();
   options.max_connections = 4;
-  options.header_timeout = 10s;
+  options.idle_timeout = 10s;
   start(options);
+  std::vector<tcp::socket> held;
+  for (int i = 0; i < 4; ++i) {
+    std::string line;
+    held.push_back(held_connection(raw_io_, server_->port(), "v-token", line));
+    ASSERT_EQ(line, "HTTP/1.1 200 OK") << "viewer " << i;
+  }
+  ClientOptions viewer = client_;
+  viewer.token = "v-token";
+  const HttpReply busy = http_request(viewer, "GET", "/api/v1/status");
+  EXPECT_EQ(busy.status, 503);
+  EXPECT_EQ(busy.header("retry-after"), "1");
+  EXPECT_NE(json::parse(busy.body)["message"].get<std::string>().find("viewer"), std::string::npos) << busy.body;
+  EXPECT_EQ(http_request(client_, "GET", "/api/v1/status").status, 200) << "the operator was refused";
+  held.clear();
+  for (int i = 0; i < 100 && server_->connection_count() > 0; ++i) std::this_thread::sleep_for(10ms);
+  EXPECT_EQ(http_request(viewer, "GET", "/api/v1/status").status, 200);
+}
+
+TEST_F(ServerTest, TheOperatorsHaveABudgetOfTheirOwn) {
+  ServerOptions options = test_options();
+  options.max_operator_connections = 2;
+  options.idle_timeout = 10s;
+  start(options);
+  std::vector<tcp::socket> held;
+  for (int i = 0; i < 2; ++i) {
+    std::string line;
+    held.push_back(held_connection(raw_io_, server_->port(), "o-token", line));
+    ASSERT_EQ(line, "HTTP/1.1 200 OK");
+  }
+  EXPECT_EQ(http_request(client_, "GET", "/api/v1/status").status, 503);
+  ClientOptions viewer = client_;
+  viewer.token = "v-token";
+  EXPECT_EQ(http_request(viewer, "GET", "/api/v1/status").status, 200) << "operators took a viewer's place";
+}
+
+TEST_F(ServerTest, OneAddressCannotTakeEveryViewerPlace) {
+  ServerOptions options = test_options();
+  options.max_connections = 16;
+  options.max_connections_per_address = 3;
+  options.idle_timeout = 10s;
+  start(options);
+  std::vector<tcp::socket> held;
+  for (int i = 0; i < 3; ++i) {
+    std::string line;
+    held.push_back(held_connection(raw_io_, server_->port(), "v-token", line));
+    ASSERT_EQ(line, "HTTP/1.1 200 OK");
+  }
+  ClientOptions viewer = client_;
+  viewer.token = "v-token";
+  const HttpReply refused = http_request(viewer, "GET", "/api/v1/status");
+  EXPECT_EQ(refused.status, 503) << "a 4th viewer from 127.0.0.1 over max_connections_per_address = 3";
+  EXPECT_EQ(http_request(client_, "GET", "/api/v1/status").status, 200) << "operators are not held to it";
+  // Strangers from the address push out its own oldest stranger, not a viewer.
   std::vector<tcp::socket> idle;
   for (int i = 0; i < 4; ++i) idle.push_back(connect_raw());
-  for (int i = 0; i < 100 && server_->connection_count() < 4; ++i) std::this_thread::sleep_for(10ms);
-  ASSERT_EQ(server_->connection_count(), 4u);
-  const HttpReply busy = http_request(client_, "GET", "/api/v1/status");
-  EXPECT_EQ(busy.status, 503);
-  idle.clear();
-  for (int i = 0; i < 100 && server_->connection_count() > 0; ++i) std::this_thread::sleep_for(10ms);
+  std::this_thread::sleep_for(100ms);
+  boost::system::error_code ec;
+  net::write(held[0], net::buffer(std::string("GET /api/v1/status HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer v-token\r\n\r\n")), ec);
+  char buffer[256];
+  const std::size_t n = held[0].read_some(net::buffer(buffer), ec);
+  EXPECT_EQ(std::string(buffer, n).rfind("HTTP/1.1 200", 0), 0u) << "a held viewer lost its connection to strangers";
+}
+
+TEST_F(ServerTest, SixtyFourViewerWebSocketsDoNotLockOutTheOperatorsStop) {
+  ServerOptions options = test_options();
+  options.max_connections = 64;  // the config's default
+  options.max_connections_per_address = 100;  // all from 127.0.0.1: the viewer budget is what they fill
+  start(options);
+  ASSERT_EQ(http_request(client_, "POST", "/api/v1/scan").status, 202);
+  ClientOptions viewer = client_;
+  viewer.token = "v-token";
+  std::vector<std::unique_ptr<EventStream>> watchers;
+  for (int i = 0; i < 64; ++i) watchers.push_back(std::make_unique<EventStream>(viewer, std::nullopt));
+  for (int i = 0; i < 300 && hub_->subscriber_count() < 64; ++i) std::this_thread::sleep_for(10ms);
+  ASSERT_EQ(hub_->subscriber_count(), 64u);
+  try {
+    EventStream extra(viewer, std::nullopt);
+    ADD_FAILURE() << "a 65th viewer WebSocket was accepted";
+  } catch (const UpgradeRefused& refused) {
+    EXPECT_EQ(refused.status(), 503);
+  }
+  EXPECT_EQ(http_request(client_, "GET", "/api/v1/status").status, 200);
+  EXPECT_EQ(http_request(client_, "POST", "/api/v1/scan/pause").status, 200);
+  EXPECT_EQ(http_request(client_, "POST", "/api/v1/machine/stop").status, 200);
+  EXPECT_EQ(http_request(client_, "POST", "/api/v1/scan/abort").status, 200);
+  EXPECT_EQ(hub_->subscriber_count(), 64u) << "the operator's calls cost a viewer its stream";
+}
+
+TEST_F(ServerTest, IdleConnectionsWithoutATokenLockOutNoOne) {
+  ServerOptions options = test_options();
+  options.max_connections = 64;
+  options.header_timeout = 10s;  // the deadline does not free them within this test
+  start(options);
+  std::vector<tcp::socket> idle;
+  for (int i = 0; i < 160; ++i) idle.push_back(connect_raw());
+  std::this_thread::sleep_for(200ms);
+  ClientOptions viewer = client_;
+  viewer.token = "v-token";
+  for (int round = 0; round < 3; ++round) {
+    const auto began = std::chrono::steady_clock::now();
+    EXPECT_EQ(http_request(client_, "GET", "/api/v1/status").status, 200) << "operator, round " << round;
+    EXPECT_EQ(http_request(client_, "POST", "/api/v1/machine/stop").status, 200) << "operator, round " << round;
+    EXPECT_EQ(http_request(viewer, "GET", "/api/v1/status").status, 200) << "viewer, round " << round;
+    EXPECT_LT(std::chrono::steady_clock::now() - began, 2s);
+    for (int i = 0; i < 40; ++i) idle.push_back(connect_raw());  // more keep coming
+  }
+  EXPECT_LE(server_->connection_count(), options.max_unauthenticated_connections + 1);
+}
+
+/// A slowloris that reconnects: `count` connections, each sending one byte of
+/// a never-ending request header per second, each reopened when the server
+/// closes it.
+class Slowloris {
+ public:
+  Slowloris(std::uint16_t port, int count) : port_(port), count_(count) {
+    thread_ = std::thread([this] { run(); });
+  }
+  ~Slowloris() {
+    stop_ = true;
+    thread_.join();
+  }
+  int reconnects() const { return reconnects_.load(); }
+
+ private:
+  void run() {
+    net::io_context io;
+    const std::string header = "GET /api/v1/status HTTP/1.1\r\nHost: x\r\nX-Pad: " + std::string(4000, 'a');
+    std::vector<std::optional<tcp::socket>> sockets(static_cast<std::size_t>(count_));
+    std::vector<std::size_t> sent(sockets.size(), 0);
+    auto tick = std::chrono::steady_clock::now();
+    while (!stop_) {
+      const bool send_now = std::chrono::steady_clock::now() >= tick;
+      if (send_now) tick += 1s;
+      for (std::size_t i = 0; i < sockets.size() && !stop_; ++i) {
+        boost::system::error_code ec;
+        auto& socket = sockets[i];
+        if (socket) {  // closed by the server?
+          socket->non_blocking(true);
+          char byte;
+          socket->read_some(net::buffer(&byte, 1), ec);
+          if (ec != net::error::would_block) socket.reset();
+          ec.clear();
+        }
+        if (!socket) {
+          socket.emplace(io);
+          socket->connect(tcp::endpoint(net::ip::make_address("127.0.0.1"), port_), ec);
+          if (ec) {
+            socket.reset();
+            continue;
+          }
+          sent[i] = 0;
+          ++reconnects_;
+        }
+        if (send_now || sent[i] == 0) {
+          socket->non_blocking(false);
+          net::write(*socket, net::buffer(header.data() + sent[i] % header.size(), 1), ec);
+          if (ec) socket.reset();
+          else ++sent[i];
+        }
+      }
+      std::this_thread::sleep_for(100ms);
+    }
+  }
+
+  const std::uint16_t port_;
+  const int count_;
+  std::atomic<bool> stop_{false};
+  std::atomic<int> reconnects_{0};
+  std::thread thread_;
+};
+
+TEST_F(ServerTest, AReconnectingSlowlorisLocksOutNoOne) {
+  ServerOptions options = test_options();
+  options.max_connections = 64;
+  options.header_timeout = 10s;
+  start(options);
+  Slowloris attack(server_->port(), 200);
+  std::this_thread::sleep_for(1500ms);  // the attack is in full swing
+  ClientOptions quick = client_;
+  quick.timeout = 2s;
+  int asked = 0, answered = 0;
+  auto slowest = std::chrono::steady_clock::duration::zero();
+  const auto until = std::chrono::steady_clock::now() + 6s;
+  while (std::chrono::steady_clock::now() < until) {
+    const auto began = std::chrono::steady_clock::now();
+    ++asked;
+    try {
+      answered += http_request(quick, "GET", "/api/v1/status").status == 200 ? 1 : 0;
+    } catch (const ClientError&) {
+    }
+    slowest = std::max(slowest, std::chrono::steady_clock::now() - began);
+    std::this_thread::sleep_for(100ms);
+  }
+  EXPECT_EQ(answered, asked) << "the slowloris reconnected " << attack.reconnects() << " times";
+  EXPECT_LT(slowest, 1s);
+  EXPECT_GT(attack.reconnects(), 200) << "the attack never had its connections closed: it did not push";
+  EXPECT_EQ(http_request(client_, "POST", "/api/v1/machine/stop").status, 200);
+}
+
+class OversizedFieldTest : public ServerTest, public ::testing::WithParamInterface<std::uint32_t> {};
+
+// Beast keeps a field's length in 16 bits: a longer one threw
+// std::length_error from inside the read handler and ended the process.
+// Outside /api/ no token is needed. With a small header limit the session's
+// bounded buffer refuses it; with a large one, the parser's own check.
+TEST_P(OversizedFieldTest, IsRefusedAndTheServerLives) {
+  const std::string pad(70'000, 'a');
+  ServerOptions options = test_options();
+  options.max_header_bytes = GetParam();
+  options.max_body_bytes = 1 << 20;
+  start(options);
+  const std::string trailer = exchange("POST /x HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: chunked\r\n\r\n"
+                                       "5\r\nhello\r\n0\r\nX-Pad: " + pad + "\r\n\r\n");
+  EXPECT_EQ(trailer.rfind("HTTP/1.1 431", 0), 0u) << trailer.substr(0, 200);
+  const std::string field = exchange("GET / HTTP/1.1\r\nHost: x\r\nX-Pad: " + pad + "\r\n\r\n");
+  EXPECT_EQ(field.rfind("HTTP/1.1 431", 0), 0u) << field.substr(0, 200);
+  const std::string upgrade = exchange("GET /api/v1/events HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\n"
+                                       "Connection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n"
+                                       "Sec-WebSocket-Version: 13\r\nSec-WebSocket-Protocol: " + pad + "\r\n\r\n");
+  EXPECT_EQ(upgrade.rfind("HTTP/1.1 431", 0), 0u) << upgrade.substr(0, 200);
   EXPECT_TRUE(server_still_serves());
+}
+INSTANTIATE_TEST_SUITE_P(HeaderLimits, OversizedFieldTest, ::testing::Values(2048u, 256u * 1024u));
+
+TEST_F(ServerTest, TheTrailerIsHeldToTheHeaderLimit) {
+  ServerOptions options = test_options();
+  options.max_header_bytes = 16 * 1024;  // the config's default
+  start(options);
+  const auto post = [&](int fields) {
+    std::string request = "POST /api/v1/scan HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer o-token\r\n"
+                          "Transfer-Encoding: chunked\r\nConnection: close\r\n\r\n"
+                          "e\r\n{\"levels\": 12}\r\n0\r\n";
+    for (int i = 0; i < fields; ++i) request += "X-Trailer-" + std::to_string(i) + ": " + std::string(1000, 'b') + "\r\n";
+    return exchange(request + "\r\n");
+  };
+  const std::string big = post(40);  // 40 kB of trailer
+  EXPECT_EQ(big.rfind("HTTP/1.1 431", 0), 0u) << big.substr(0, 200);
+  EXPECT_EQ(service_->calls("start_scan"), 0);
+  const std::string small = post(8);  // 8 kB: a trailer is allowed
+  EXPECT_EQ(small.rfind("HTTP/1.1 202", 0), 0u) << small.substr(0, 200);
+  EXPECT_EQ(service_->calls("start_scan"), 1);
+}
+
+TEST_F(ServerTest, ChunkedIsTheOnlyTransferCoding) {
+  start();
+  for (const std::string coding : {"xchunked", "gzip, chunked", "chunked, gzip", "identity"}) {
+    const std::string reply = exchange("POST /api/v1/scan HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer o-token\r\n"
+                                       "Transfer-Encoding: " + coding + "\r\n\r\ne\r\n{\"levels\": 12}\r\n0\r\n\r\n");
+    EXPECT_EQ(reply.rfind("HTTP/1.1 400", 0), 0u) << coding << ": " << reply.substr(0, 200);
+    EXPECT_NE(reply.find("Transfer-Encoding"), std::string::npos) << reply;
+  }
+  EXPECT_EQ(service_->calls("start_scan"), 0);
+  const std::string chunked = exchange("POST /api/v1/scan HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer o-token\r\n"
+                                       "Transfer-Encoding: Chunked\r\nConnection: close\r\n\r\n"
+                                       "e\r\n{\"levels\": 12}\r\n0\r\n\r\n");
+  EXPECT_EQ(chunked.rfind("HTTP/1.1 202", 0), 0u) << chunked.substr(0, 200);
 }
 
 TEST_F(ServerTest, TwoHundredConnectionsAtOnceAreAllServed) {
   ServerOptions options = test_options();
   options.header_timeout = 20s;
+  // 200 clients that connect first and send later are 200 strangers at
+  // once: a budget that holds them all (the default closes the oldest).
+  options.max_unauthenticated_connections = 256;
+  options.max_connections_per_address = 256;
+  options.max_connections = 256;
   start(options);
   std::vector<tcp::socket> sockets;
   for (int i = 0; i < 200; ++i) sockets.push_back(connect_raw());

@@ -28,7 +28,7 @@ grep -q "$operator" "$work/tokens" && fail "the plain token is stored in the tok
 "$ctl" token add --role admin --tokens-file "$work/tokens" 2>/dev/null; [ $? -eq 2 ] || fail "token add --role admin: expected exit 2"
 
 "$server_bin" --tokens "$work/tokens" --levels 8 --level-ms 400 --header-timeout-ms 1000 --idle-timeout-ms 1000 \
-  --max-connections 400 --max-body 65536 --history 256 >"$work/server.out" 2>"$work/server.err" &
+  --max-connections 400 --max-unauthenticated 400 --max-per-address 400 --max-body 65536 --history 256 >"$work/server.out" 2>"$work/server.err" &
 server_pid=$!
 for _ in $(seq 300); do grep -q listening "$work/server.out" 2>/dev/null && break; sleep 0.1; done  # 30 s: a loaded ASan start
 port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$work/server.out")
