@@ -221,9 +221,25 @@ std::string percent_decode(std::string_view text) {
 
 }  // namespace
 
+namespace {
+
+/// What a client sent comes back in an error only clipped: a field name of
+/// a megabyte is not echoed as a megabyte. Cut at a UTF-8 character boundary.
+std::string clipped(std::string_view text, std::size_t max_bytes) {
+  if (text.size() <= max_bytes) return std::string(text);
+  std::size_t cut = max_bytes;
+  while (cut > 0 && (static_cast<unsigned char>(text[cut]) & 0xC0) == 0x80) --cut;
+  return std::string(text.substr(0, cut)) + "... (" + std::to_string(text.size()) + " bytes)";
+}
+
+constexpr std::size_t k_max_echoed_field = 64;
+constexpr std::size_t k_max_message = 512;
+
+}  // namespace
+
 Response error_response(int status, std::string_view kind, std::string_view message, std::string_view field) {
-  json body = {{"error", kind}, {"message", message}};
-  if (!field.empty()) body["field"] = field;
+  json body = {{"error", kind}, {"message", clipped(message, k_max_message)}};
+  if (!field.empty()) body["field"] = clipped(field, k_max_echoed_field);
   return json_response(status, body);
 }
 

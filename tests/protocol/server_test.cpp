@@ -495,6 +495,20 @@ TEST_F(ServerTest, ChunkedIsTheOnlyTransferCoding) {
   EXPECT_EQ(chunked.rfind("HTTP/1.1 202", 0), 0u) << chunked.substr(0, 200);
 }
 
+TEST_F(ServerTest, AHugeUnknownKeyIsNotEchoedWhole) {
+  ServerOptions options = test_options();
+  options.max_body_bytes = 2 << 20;
+  start(options);
+  const std::string key(1'000'000, 'k');
+  for (const std::string path : {"/api/v1/scan", "/api/v1/scan/abort"}) {
+    const HttpReply reply = http_request(client_, "POST", path, "{\"" + key + "\": 1}");
+    EXPECT_EQ(reply.status, 400) << path;
+    EXPECT_LT(reply.body.size(), 1000u) << path;
+    const json body = json::parse(reply.body);
+    EXPECT_EQ(body["field"].get<std::string>().rfind(std::string(64, 'k') + "... (1000000 bytes)", 0), 0u) << reply.body;
+  }
+}
+
 TEST_F(ServerTest, TwoHundredConnectionsAtOnceAreAllServed) {
   ServerOptions options = test_options();
   options.header_timeout = 20s;
