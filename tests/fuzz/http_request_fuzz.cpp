@@ -1,6 +1,6 @@
 // Fuzzes request parsing, routing, authorization and body validation, no
-// sockets: the bytes go through Beast's request parser (with the server's
-// limits) and, when they form a request, through route(); they are also fed
+// sockets: the bytes go through the server's request parser (with its
+// default limits) and, when they form a request, through route(); they are also fed
 // as the JSON body of POST /api/v1/scan to reach validate_plan() directly.
 // Invariants: route() never throws, always answers a known status with a body,
 // and never lets a viewer or an unknown token reach a POST action.
@@ -11,37 +11,16 @@
 #include <boost/beast/core/buffers_to_string.hpp>
 #include <boost/beast/http.hpp>
 
+#include "protocol/request_parser.hpp"
 #include "protocol/router.hpp"
 #include "protocol/scan_service.hpp"
 #include "protocol/sha256.hpp"
 #include "protocol/tokens.hpp"
+#include "tests/fuzz/counting_service.hpp"
 
 namespace {
 
 using namespace lamina::protocol;
-
-/// A service that answers everything and counts the actions it was asked for.
-class CountingService : public ScanService {
- public:
-  int actions = 0;
-  StatusSnapshot status() const override { return {}; }
-  std::uint64_t mesh_revision() const override { return 3; }
-  Result<EncodedMesh> mesh(MeshFormat) const override {
-    return EncodedMesh{3, std::make_shared<const std::string>("ply\n")};
-  }
-  Result<nlohmann::json> levels() const override { return nlohmann::json::array({{{"z", 1.0}}}); }
-  Result<nlohmann::json> level(std::size_t index) const override {
-    if (index > 0) return ServiceError{ServiceErrorKind::not_found, "no such level"};
-    return nlohmann::json{{"z", 1.0}};
-  }
-  Result<nlohmann::json> report() const override { return nlohmann::json::object(); }
-  Result<std::string> start_scan(const std::optional<nlohmann::json>&) override { return (++actions, std::string("s")); }
-  Result<void> pause() override { return (++actions, Result<void>{}); }
-  Result<void> resume() override { return (++actions, Result<void>{}); }
-  Result<void> abort() override { return (++actions, Result<void>{}); }
-  Result<void> home() override { return (++actions, Result<void>{}); }
-  Result<void> stop_machine() override { return (++actions, Result<void>{}); }
-};
 
 const TokenStore& tokens() {
   static const TokenStore store =
@@ -62,9 +41,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   namespace http = boost::beast::http;
   const std::string_view bytes(reinterpret_cast<const char*>(data), size);
 
-  http::request_parser<http::string_body> parser;
-  parser.header_limit(16 * 1024);
-  parser.body_limit(1 << 20);
+  // The server's own parser, with the server's default limits.
+  lamina::protocol::detail::RequestParser parser(16 * 1024, 1 << 20);
   parser.eager(true);
   boost::beast::error_code ec;
   std::size_t used = 0;
@@ -82,7 +60,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     request.authorization = std::string(message[http::field::authorization]);
     request.if_none_match = std::string(message[http::field::if_none_match]);
     request.body = message.body();
-    CountingService service;
+    lamina::fuzz::CountingService service;
     const Response response = route(request, service, tokens());
     check(response);
     std::string token = request.authorization.size() > 7 ? request.authorization.substr(7) : "";
@@ -91,7 +69,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     if (service.actions > 0 && !operator_token) __builtin_trap();  // only operators move the machine
   }
 
-  CountingService service;
+  lamina::fuzz::CountingService service;
   const Response scan = route(Request{"POST", "/api/v1/scan", "Bearer operator-token", {}, std::string(bytes)}, service,
                               tokens());
   check(scan);
