@@ -6,6 +6,7 @@ lamina_add_library(lamina_daemon
     config.cpp
     crc32.cpp
     device_factory.cpp
+    finished_scan.cpp
     journal.cpp
     level_assembly.cpp
     logging.cpp

@@ -535,13 +535,21 @@ Config parse_config(std::string_view text, const std::filesystem::path& source) 
   config.http.max_body_bytes = static_cast<std::size_t>(http.integer("max_body_bytes", 1 << 20, 1024, 1 << 30));
   config.http.max_header_bytes = static_cast<std::size_t>(http.integer("max_header_bytes", 16 * 1024, 1024, 1 << 20));
   config.http.max_connections = static_cast<std::size_t>(http.integer("max_connections", 64, 1, 10000));
-  config.http.header_timeout_s = in_range(http, "header_timeout_s", 10, 0.1, 3600);
+  config.http.max_operator_connections =
+      static_cast<std::size_t>(http.integer("max_operator_connections", 8, 1, 10000));
+  config.http.max_unauthenticated_connections =
+      static_cast<std::size_t>(http.integer("max_unauthenticated_connections", 32, 1, 10000));
+  config.http.max_connections_per_address =
+      static_cast<std::size_t>(http.integer("max_connections_per_address", 32, 1, 10000));
+  config.http.header_timeout_s = in_range(http, "header_timeout_s", 3, 0.1, 3600);
   config.http.request_timeout_s = in_range(http, "request_timeout_s", 30, 0.1, 3600);
   config.http.idle_timeout_s = in_range(http, "idle_timeout_s", 60, 0.1, 86400);
   config.http.write_timeout_s = in_range(http, "write_timeout_s", 60, 0.1, 3600);
   config.http.event_history = static_cast<std::size_t>(http.integer("event_history", 1024, 1, 1000000));
   config.http.ws_queue_events = static_cast<std::size_t>(http.integer("ws_queue_events", 1024, 16, 1000000));
   config.http.ws_idle_timeout_s = in_range(http, "ws_idle_timeout_s", 60, 0.1, 86400);
+  config.http.ws_max_incoming_bytes =
+      static_cast<std::size_t>(http.integer("ws_max_incoming_bytes", 4096, 125, 1 << 20));
   http.reject_unknown();
 
   Table auth = section("auth");

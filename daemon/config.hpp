@@ -48,14 +48,18 @@ struct DaemonConfig {
 struct HttpConfig {
   std::size_t max_body_bytes = 1 << 20;      ///< larger request bodies get 413
   std::size_t max_header_bytes = 16 * 1024;  ///< request line + headers; larger gets 431
-  std::size_t max_connections = 64;          ///< concurrent clients (HTTP and WebSocket); beyond, 503
-  double header_timeout_s = 10;              ///< a new connection must send its whole header by then
+  std::size_t max_connections = 64;          ///< viewer connections (HTTP and WebSocket); beyond, 503
+  std::size_t max_operator_connections = 8;  ///< reserved for operator tokens; beyond, 503
+  std::size_t max_unauthenticated_connections = 32;  ///< no valid token yet; when full, the oldest is closed
+  std::size_t max_connections_per_address = 32;      ///< viewer + unauthenticated connections of one client address
+  double header_timeout_s = 3;               ///< a connection without a valid token must send its whole header by then
   double request_timeout_s = 30;             ///< the whole body must arrive by then after the header
   double idle_timeout_s = 60;                ///< keep-alive wait for the next request
   double write_timeout_s = 60;               ///< to write one response (a slow mesh reader is closed)
   std::size_t event_history = 1024;          ///< WebSocket events kept for ?since=N
   std::size_t ws_queue_events = 1024;        ///< per-client backlog; a client that falls further behind is dropped
   double ws_idle_timeout_s = 60;             ///< a WebSocket with no traffic (pings answered) this long is closed
+  std::size_t ws_max_incoming_bytes = 4096;  ///< largest message a WebSocket client may send (it has nothing to say)
 };
 
 struct AuthConfig {

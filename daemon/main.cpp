@@ -1,7 +1,8 @@
-// laminad: wires the parts and runs the io_context (DESIGN.md section 2).
+// laminad: wires the parts and runs the io_contexts (DESIGN.md section 2).
 //
 //   config ─► device ─► ScanSession ─► ScanRecord ─► DaemonService ─► protocol::Server
 //                                           └────────► EventHub ─────────┘
+//   device: its own io_context and thread; the server: two threads of another.
 
 #include <csignal>
 #include <cstdio>
@@ -18,6 +19,7 @@
 #include "daemon/cli.hpp"
 #include "daemon/config.hpp"
 #include "daemon/device_factory.hpp"
+#include "daemon/finished_scan.hpp"
 #include "daemon/logging.hpp"
 #include "daemon/scan_parts.hpp"
 #include "daemon/scan_record.hpp"
@@ -68,20 +70,44 @@ int main(int argc, char** argv) {
   }
   auto log = make_stderr_logger("laminad", parse_log_level(line.log_level.value_or(config.daemon.log_level)));
 
+  // Two io_contexts: the API's (two threads) and the machine's (one thread of
+  // its own), so that no number of web clients ever delays a driver's timer
+  // or a reply from the machine.
+  // device_io first: it outlives io, whose pending handlers may hold the
+  // last reference to the device (and its timers on device_io).
+  boost::asio::io_context device_io;
   boost::asio::io_context io;
   auto work = boost::asio::make_work_guard(io);
+  auto device_work = boost::asio::make_work_guard(device_io);
   std::vector<std::thread> threads;
+  // A handler that throws ends run() on its thread: log it and run on, so
+  // that no request can end the daemon (the handler's session is gone).
+  auto run_guarded = [log](boost::asio::io_context& context, const char* what) {
+    for (;;) {
+      try {
+        context.run();
+        return;
+      } catch (const std::exception& e) {
+        log->error("{}: a handler threw ({}); running on", what, e.what());
+      } catch (...) {
+        log->error("{}: a handler threw; running on", what);
+      }
+    }
+  };
   auto stop_threads = [&] {
     work.reset();
+    device_work.reset();
     io.stop();
+    device_io.stop();
     for (auto& t : threads) t.join();
     threads.clear();
   };
-  for (int i = 0; i < 2; ++i) threads.emplace_back([&io] { io.run(); });
+  for (int i = 0; i < 2; ++i) threads.emplace_back([&] { run_guarded(io, "API thread"); });
+  threads.emplace_back([&] { run_guarded(device_io, "machine thread"); });
 
   std::shared_ptr<lamina::drivers::Device> device;
   try {
-    device = make_device(config, io.get_executor(), log);
+    device = make_device(config, device_io.get_executor(), log);
   } catch (const std::exception& e) {
     log->error("{}", e.what());
     stop_threads();
@@ -111,12 +137,21 @@ int main(int argc, char** argv) {
       config, ScanSessionParts{device, make_walker_factory(config), make_level_assembler(config), record, log});
   if (line.once && line.out_dir) session->set_results_dir(*line.out_dir);
   auto service = std::make_shared<DaemonService>(record, session);
+  // The last scan, when it has ended (done or aborted), stays served after a
+  // restart: its status, mesh and report. An unfinished one resumes below.
+  if (auto last = FinishedScan::load_newest(config.daemon.state_dir, log)) {
+    record->continue_revisions(last->mesh_revision());
+    service->restore(std::make_shared<const FinishedScan>(std::move(*last)));
+  }
 
   lamina::protocol::ServerOptions server_options;
   server_options.address = config.daemon.listen_host;
   server_options.port = config.daemon.listen_port;
   server_options.max_body_bytes = config.http.max_body_bytes;
   server_options.max_connections = config.http.max_connections;
+  server_options.max_operator_connections = config.http.max_operator_connections;
+  server_options.max_unauthenticated_connections = config.http.max_unauthenticated_connections;
+  server_options.max_connections_per_address = config.http.max_connections_per_address;
   const auto ms = [](double s) { return std::chrono::milliseconds(static_cast<long>(s * 1000)); };
   server_options.max_header_bytes = static_cast<std::uint32_t>(config.http.max_header_bytes);
   server_options.header_timeout = ms(config.http.header_timeout_s);
@@ -125,6 +160,7 @@ int main(int argc, char** argv) {
   server_options.write_timeout = ms(config.http.write_timeout_s);
   server_options.ws_queue_events = config.http.ws_queue_events;
   server_options.ws_idle_timeout = ms(config.http.ws_idle_timeout_s);
+  server_options.ws_max_incoming_bytes = config.http.ws_max_incoming_bytes;
   lamina::protocol::Server server(io, server_options, service,
                                   std::make_shared<const lamina::protocol::TokenStore>(tokens), hub, log);
   try {

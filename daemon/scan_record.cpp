@@ -73,6 +73,11 @@ void ScanRecord::begin_scan(const std::string& scan_id, int levels_planned) {
   remaining_machine_time_s_.reset();
 }
 
+void ScanRecord::continue_revisions(std::uint64_t revision) {
+  std::lock_guard lock(mutex_);
+  status_.mesh_revision = std::max(status_.mesh_revision, revision);
+}
+
 void ScanRecord::set_state(protocol::ScanState state, const std::string& reason) {
   json event;
   {

@@ -40,6 +40,9 @@ public:
   // ---- written by the scan session
   /// A new scan: clears levels, mesh and warnings (the revision keeps growing).
   void begin_scan(const std::string& scan_id, int levels_planned);
+  /// Revisions go on from `revision` (the last scan's, served after a
+  /// restart), so that no ETag of that scan matches one of the next.
+  void continue_revisions(std::uint64_t revision);
   void set_state(protocol::ScanState state, const std::string& reason = {});
   void set_levels_planned(int levels_planned);
   void level_started(double z);

@@ -14,10 +14,14 @@
 namespace lamina::daemon {
 
 std::optional<std::string> ScanSession::resume_from_journal() {
-  {
-    std::lock_guard lock(mutex_);
-    if (busy_) return std::nullopt;
-  }
+  // The API serves while this runs: a start from a client must not race it.
+  if (claim()) return std::nullopt;
+  auto id = resume_claimed();
+  if (!id) release_claim();
+  return id;
+}
+
+std::optional<std::string> ScanSession::resume_claimed() {
   // The newest scan folder whose journal has no ScanEnd is unfinished.
   std::error_code ec;
   std::vector<std::filesystem::path> candidates;

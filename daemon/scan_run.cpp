@@ -61,8 +61,11 @@ void ScanSession::run_scan(Run& run) {
   run.sim_started_s = sim_clock_s(parts_.device);
   auto& log = parts_.log;
   bool planned_abort = false;  // aborted before the first level
-  if (config_.machine.home_on_start && config_.machine.kind != drivers::MachineKind::arm) {
-    set_state(ScanState::homing);
+  const bool homes = config_.machine.home_on_start && config_.machine.kind != drivers::MachineKind::arm;
+  set_state(homes ? ScanState::homing : ScanState::scanning);
+  // A stop or an abort sent while the scan was being set up holds before the first motion.
+  if (!checkpoint()) planned_abort = true;
+  if (!planned_abort && homes) {
     while (true) {
       auto homed = drivers::wait<drivers::Vec3>([&](auto handler) { parts_.device->home(handler); });
       if (homed) {
@@ -73,7 +76,7 @@ void ScanSession::run_scan(Run& run) {
     }
   }
   if (!checkpoint()) planned_abort = true;
-  if (!planned_abort) set_state(ScanState::scanning);
+  if (!planned_abort && state() != ScanState::scanning) set_state(ScanState::scanning);
 
   auto add_to_skin = [&](Level& level) -> bool {
     std::string error;
@@ -180,6 +183,13 @@ void ScanSession::run_scan(Run& run) {
   if (aborted) {
     (void)run.journal->append(journal::ScanEnd{journal::ScanEnd::Outcome::aborted, "aborted by the operator"});
     set_state(ScanState::aborted, "aborted by the operator");
+    // What was scanned, in the scan's folder (never in --out DIR: that is a
+    // done scan's): the partial skin and its report.
+    if (auto error = write_results(*parts_.record, run.dir)) {
+      if (log) log->error("cannot write the aborted scan's results to {}: {}", run.dir.string(), *error);
+    } else if (log) {
+      log->info("wrote the aborted scan's {} and {}", (run.dir / "mesh.ply").string(), (run.dir / "report.json").string());
+    }
     return;
   }
   if (state() == ScanState::fault) {

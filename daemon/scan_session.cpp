@@ -77,6 +77,37 @@ void ScanSession::set_state(ScanState state, const std::string& reason) {
   parts_.record->set_state(state, reason);
 }
 
+std::optional<ServiceError> ScanSession::claim() {
+  std::unique_lock lock(mutex_);
+  const auto running = [this] {
+    return ServiceError{ServiceErrorKind::conflict, state_ == ScanState::fault
+                                                        ? "a scan is in fault: resume or abort it first"
+                                                        : "a scan is already running: abort it first"};
+  };
+  if (shutting_down_) return ServiceError{ServiceErrorKind::unavailable, "the daemon is stopping"};
+  if (starting_) return ServiceError{ServiceErrorKind::conflict, "another scan is being started"};
+  // Done or aborted, its thread still writing the results: not a conflict.
+  const bool ending = state_ == ScanState::done || state_ == ScanState::aborted;
+  if (busy_ && !ending) return running();
+  starting_ = true;
+  if (busy_ && !changed_.wait_for(lock, std::chrono::seconds(30), [this] { return !busy_; })) {
+    starting_ = false;
+    return ServiceError{ServiceErrorKind::conflict, "the last scan is still writing its results: retry shortly"};
+  }
+  // Commands from here on are for the scan being set up: a stop pauses it
+  // at its first step, an abort ends it there.
+  pause_requested_ = abort_requested_ = resume_requested_ = false;
+  return std::nullopt;
+}
+
+void ScanSession::release_claim() {
+  {
+    std::lock_guard lock(mutex_);
+    starting_ = false;
+  }
+  changed_.notify_all();
+}
+
 protocol::Result<std::string> ScanSession::start(const std::optional<nlohmann::json>& plan) {
   Config config = config_;
   if (plan) {
@@ -94,12 +125,17 @@ protocol::Result<std::string> ScanSession::start(const std::optional<nlohmann::j
   if (!(config.scan.z_min < config.scan.z_max))
     return ServiceError{ServiceErrorKind::unprocessable, "plan refused: z_min must be below z_max"};
   auto plan_check = LevelPlan::make(config);  // refuses a plan reaching outside the envelope
-  if (!plan_check) return ServiceError{ServiceErrorKind::unprocessable, "plan refused: " + plan_check.error().message};
-  auto run = std::make_unique<Run>();
-  {
-    std::lock_guard lock(mutex_);
-    if (busy_) return ServiceError{ServiceErrorKind::conflict, "a scan is already running: abort it first"};
+  if (!plan_check) {
+    // The planner's messages may already say so.
+    const std::string& why = plan_check.error().message;
+    return ServiceError{ServiceErrorKind::unprocessable, why.starts_with("plan refused") ? why : "plan refused: " + why};
   }
+  if (auto refused = claim()) return *refused;
+  auto fail = [this](ServiceErrorKind kind, std::string message) {
+    release_claim();
+    return ServiceError{kind, std::move(message)};
+  };
+  auto run = std::make_unique<Run>();
   run->id = new_scan_id();
   run->dir = config.daemon.state_dir / run->id;
   for (int suffix = 2; std::filesystem::exists(run->dir); ++suffix)
@@ -109,12 +145,12 @@ protocol::Result<std::string> ScanSession::start(const std::optional<nlohmann::j
   run->frame = plan_check->frame();
   std::error_code ec;
   std::filesystem::create_directories(run->dir, ec);
-  if (ec) return ServiceError{ServiceErrorKind::internal, "cannot create " + run->dir.string() + ": " + ec.message()};
+  if (ec) return fail(ServiceErrorKind::internal, "cannot create " + run->dir.string() + ": " + ec.message());
   auto journal = Journal::create(run->dir / k_journal_name, parts_.log);
-  if (!journal) return ServiceError{ServiceErrorKind::internal, journal.error().message};
+  if (!journal) return fail(ServiceErrorKind::internal, journal.error().message);
   run->journal = std::move(journal).value();
   if (auto r = run->journal->append(journal::ScanStart{run->id, scan_settings(config).dump(), run->planned}); !r)
-    return ServiceError{ServiceErrorKind::internal, r.error().message};
+    return fail(ServiceErrorKind::internal, r.error().message);
   adopt_settings(config);
   const std::string id = run->id;
   parts_.record->begin_scan(run->id, static_cast<int>(run->planned.size()));
@@ -123,13 +159,14 @@ protocol::Result<std::string> ScanSession::start(const std::optional<nlohmann::j
 }
 
 void ScanSession::launch(std::unique_ptr<Run> run) {
-  if (worker_.joinable()) worker_.join();  // the previous scan has ended (busy_ was false)
+  if (worker_.joinable()) worker_.join();  // the previous scan has ended (busy_ was false at the claim)
   {
     std::lock_guard lock(mutex_);
     busy_ = true;
-    pause_requested_ = abort_requested_ = resume_requested_ = false;
+    starting_ = false;
     scan_id_ = run->id;
   }
+  changed_.notify_all();
   worker_ = std::thread([this, run = std::shared_ptr<Run>(std::move(run))] {
     run_scan(*run);
     {
@@ -161,10 +198,27 @@ protocol::Result<void> ScanSession::resume() {
 }
 
 protocol::Result<void> ScanSession::abort() {
+  std::filesystem::path dir;
   {
     std::lock_guard lock(mutex_);
-    if (!busy_) return ServiceError{ServiceErrorKind::conflict, "no scan is running"};
-    abort_requested_ = true;
+    if (busy_ || starting_) {
+      abort_requested_ = true;
+    } else if (state_ == ScanState::fault && !scan_id_.empty()) {
+      // The scan ended in a fault no thread waits on (the journal, the
+      // skin's finish, or its results failed): end it here.
+      dir = config_.daemon.state_dir / scan_id_;
+    } else {
+      return ServiceError{ServiceErrorKind::conflict, "no scan is running"};
+    }
+  }
+  if (!dir.empty()) {
+    set_state(ScanState::aborted, "aborted by the operator after a fault");
+    if (auto error = write_results(*parts_.record, dir)) {
+      if (parts_.log) parts_.log->error("cannot write the aborted scan's results to {}: {}", dir.string(), *error);
+      return ServiceError{ServiceErrorKind::internal, "aborted, but its results could not be written: " + *error};
+    }
+    if (parts_.log) parts_.log->info("wrote the aborted scan's {} and {}", (dir / "mesh.ply").string(), (dir / "report.json").string());
+    return {};
   }
   changed_.notify_all();
   parts_.device->stop();
@@ -174,7 +228,7 @@ protocol::Result<void> ScanSession::abort() {
 protocol::Result<void> ScanSession::home() {
   {
     std::lock_guard lock(mutex_);
-    if (busy_) return ServiceError{ServiceErrorKind::conflict, "a scan is running: pause or abort it first"};
+    if (busy_ || starting_) return ServiceError{ServiceErrorKind::conflict, "a scan is running: pause or abort it first"};
   }
   // Homing runs on the device's executor; the handler only logs the result.
   auto log = parts_.log;
@@ -187,7 +241,7 @@ protocol::Result<void> ScanSession::home() {
 protocol::Result<void> ScanSession::stop_machine() {
   {
     std::lock_guard lock(mutex_);
-    if (busy_) pause_requested_ = true;  // the interrupted level is re-probed on resume
+    if (busy_ || starting_) pause_requested_ = true;  // the interrupted level is re-probed on resume
   }
   parts_.device->stop();
   return {};
@@ -206,7 +260,7 @@ void ScanSession::shutdown() {
 
 ScanState ScanSession::wait() {
   std::unique_lock lock(mutex_);
-  changed_.wait(lock, [this] { return !busy_; });
+  changed_.wait(lock, [this] { return !busy_ && !starting_; });
   return state_;
 }
 

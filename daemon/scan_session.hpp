@@ -119,6 +119,16 @@ public:
 private:
   struct Level;
   struct Run;
+  /// Claims the session for a new scan (start, resume): one claim at a time,
+  /// so of N simultaneous starts exactly one wins. A scan that has ended but
+  /// is still writing its results is waited for (milliseconds). The error
+  /// when a scan runs or another claim holds the session.
+  std::optional<protocol::ServiceError> claim();
+  /// Gives a claim back that did not lead to a launch.
+  void release_claim();
+  /// resume_from_journal() once the session is claimed.
+  std::optional<std::string> resume_claimed();
+  /// Runs `run` on the scan thread; the claim becomes the running scan.
   void launch(std::unique_ptr<Run> run);
   void run_scan(Run& run);
   bool scan_level(Run& run, Level& level);
@@ -152,7 +162,8 @@ private:
   mutable std::mutex mutex_;
   std::condition_variable changed_;
   protocol::ScanState state_ = protocol::ScanState::idle;
-  bool busy_ = false;
+  bool busy_ = false;      ///< a scan thread runs
+  bool starting_ = false;  ///< a start (or resume) has claimed the session and is setting its scan up
   bool pause_requested_ = false;
   bool abort_requested_ = false;
   bool resume_requested_ = false;

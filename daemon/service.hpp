@@ -4,11 +4,13 @@
 // (the scan session), which begins the action and returns at once.
 
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 
 #include <nlohmann/json.hpp>
 
+#include "daemon/finished_scan.hpp"
 #include "daemon/scan_record.hpp"
 #include "protocol/scan_service.hpp"
 
@@ -30,6 +32,10 @@ class DaemonService final : public protocol::ScanService {
 public:
   DaemonService(std::shared_ptr<const ScanRecord> record, std::shared_ptr<ScanControl> control);
 
+  /// After a restart: serve `scan` (the last one that ended, from its
+  /// folder) until the record holds a scan of this process.
+  void restore(std::shared_ptr<const FinishedScan> scan);
+
   protocol::StatusSnapshot status() const override;
   std::uint64_t mesh_revision() const override;
   protocol::Result<protocol::EncodedMesh> mesh(protocol::MeshFormat format) const override;
@@ -44,8 +50,13 @@ public:
   protocol::Result<void> stop_machine() override;
 
 private:
+  /// The restored scan while no scan of this process has begun.
+  std::shared_ptr<const FinishedScan> restored() const;
+
   std::shared_ptr<const ScanRecord> record_;
   std::shared_ptr<ScanControl> control_;
+  mutable std::mutex mutex_;
+  std::shared_ptr<const FinishedScan> restored_;
 };
 
 }  // namespace lamina::daemon

@@ -20,3 +20,9 @@ lamina_add_bench(grbl SOURCES grbl_bench.cpp DEPS lamina_drivers lamina_sim)
 lamina_add_bench(protocol SOURCES protocol_bench.cpp ../protocol/fake_scan_service.cpp DEPS lamina_protocol)
 lamina_add_bench(daemon SOURCES daemon_bench.cpp DEPS lamina_daemon)
 lamina_add_bench(scan_pipeline SOURCES scan_pipeline_bench.cpp DEPS lamina_daemon)
+# The real laminad as a child process, with clients attached over loopback.
+lamina_add_bench(daemon_load SOURCES daemon_load_bench.cpp DEPS lamina_protocol)
+target_compile_definitions(bench_daemon_load PRIVATE LAMINA_LAMINAD="$<TARGET_FILE:laminad>"
+  LAMINA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_include_directories(bench_daemon_load PRIVATE ${PROJECT_SOURCE_DIR})
+add_dependencies(bench_daemon_load laminad)

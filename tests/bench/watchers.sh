@@ -14,7 +14,7 @@ e2e_setup "$build"
 token=$(head -c 16 /dev/urandom | od -An -tx1 | tr -d ' \n')
 echo "operator $(printf '%s' "$token" | sha256sum | cut -d' ' -f1)" >"$work/tokens"
 $PY "$here/../scenarios/e2e_config.py" "$source_dir/config/demo.toml" "$work/lamina.toml" $(e2e_common_keys) \
-  'daemon.log_level="warn"' 'sim.time_scale=0' 'http.max_connections=128' || { echo "FAIL: cannot make the config"; exit 1; }
+  'daemon.log_level="warn"' 'sim.time_scale=0' 'http.max_connections=128' 'http.max_connections_per_address=128' || { echo "FAIL: cannot make the config"; exit 1; }
 "$laminad" --config "$work/lamina.toml" --log-level info >"$work/laminad.log" 2>&1 &
 daemon_pid=$!
 port=

@@ -137,7 +137,8 @@ TEST(Config, EveryServerLimitIsInTheHttpTable) {
   const Config config = parse_config(
       "[http]\nmax_body_bytes = 2048\nmax_header_bytes = 4096\nmax_connections = 8\nheader_timeout_s = 1.5\n"
       "request_timeout_s = 2\nidle_timeout_s = 3\nwrite_timeout_s = 4\nevent_history = 16\n"
-      "ws_queue_events = 32\nws_idle_timeout_s = 5\n",
+      "ws_queue_events = 32\nws_idle_timeout_s = 5\nmax_operator_connections = 3\n"
+      "max_unauthenticated_connections = 6\nmax_connections_per_address = 7\nws_max_incoming_bytes = 512\n",
       "t.toml");
   EXPECT_EQ(config.http.max_body_bytes, 2048u);
   EXPECT_EQ(config.http.max_header_bytes, 4096u);
@@ -149,6 +150,11 @@ TEST(Config, EveryServerLimitIsInTheHttpTable) {
   EXPECT_EQ(config.http.event_history, 16u);
   EXPECT_EQ(config.http.ws_queue_events, 32u);
   EXPECT_EQ(config.http.ws_idle_timeout_s, 5);
+  EXPECT_EQ(config.http.max_operator_connections, 3u);
+  EXPECT_EQ(config.http.max_unauthenticated_connections, 6u);
+  EXPECT_EQ(config.http.max_connections_per_address, 7u);
+  EXPECT_EQ(config.http.ws_max_incoming_bytes, 512u);
+  expect_error("[http]\nmax_operator_connections = 0\n", "http.max_operator_connections", 2);
   expect_error("[http]\nheader_timeout_s = 0\n", "http.header_timeout_s", 2, "in [0.1, 3600]");
   expect_error("[http]\nmax_header_bytes = 10\n", "http.max_header_bytes", 2);
   expect_error("[http]\nws_queue_events = 1\n", "http.ws_queue_events", 2);
