@@ -2,6 +2,7 @@
 // size limits, authorize, route, write, repeat while keep-alive; hand an
 // upgrade to /api/v1/events over to the WebSocket session.
 
+#include <algorithm>
 #include <charconv>
 
 #include "protocol/request_parser.hpp"
@@ -43,6 +44,30 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
     // that has shown no valid token gets the short one, kept alive or not.
     const bool trusted = context_->sessions->role_of(this).has_value();
     stream_.expires_after(trusted && !first_request_ ? context_->options.idle_timeout : context_->options.header_timeout);
+    if (!trusted && first_request_ && buffer_.size() == 0) return read_first_bytes();
+    read_rest_of_header();
+  }
+
+  /// A new connection's first bytes, read on their own so that the budgets
+  /// know it has spoken: when strangers are full, one that sent part of a
+  /// header and no more goes before one just accepted, whose first read may
+  /// well hold a whole request (the operator's).
+  void read_first_bytes() {
+    const std::size_t room = std::min<std::size_t>(4096, buffer_.max_size() - buffer_.size());
+    stream_.async_read_some(buffer_.prepare(room), [self = shared_from_this()](beast::error_code ec, std::size_t n) {
+      self->buffer_.commit(n);
+      if (ec == net::error::eof && n == 0) return self->shutdown();
+      if (ec == beast::error::timeout) {
+        self->context_->logger->debug("closing a connection: no complete request header in time");
+        return self->shutdown();
+      }
+      if (ec) return self->shutdown();
+      self->context_->sessions->heard(self.get());
+      self->read_rest_of_header();
+    });
+  }
+
+  void read_rest_of_header() {
     http::async_read_header(stream_, buffer_, *parser_,
                             beast::bind_front_handler(&HttpSession::on_header, shared_from_this()));
   }

@@ -44,7 +44,8 @@ class Session {
 ///
 ///   accept ─► admit ─► stranger ──valid viewer token──► viewer   (max_connections, per address)
 ///               │          └──────valid operator token─► operator (max_operator_connections)
-///               └─ strangers full: close the oldest stranger of the address holding the most
+///               └─ strangers full: close the oldest stranger of the address holding the most,
+///                  one that trickles a header before one that has sent nothing yet
 class SessionManager {
  public:
   explicit SessionManager(const ServerOptions& options);
@@ -60,6 +61,9 @@ class SessionManager {
   /// The role whose budget holds `session`; nullopt: a stranger (or unknown).
   std::optional<Role> role_of(Session* session) const;
   /// The WebSocket session takes over the upgraded HTTP session's place.
+  /// The stranger `session` has sent its first bytes: when strangers are
+  /// full, it goes before those that have sent nothing yet.
+  void heard(Session* session);
   void replace(Session* old_session, const std::shared_ptr<Session>& new_session);
   void remove(Session* session);
   std::size_t size() const;
@@ -76,6 +80,7 @@ class SessionManager {
     std::string address;
     Kind kind = Kind::stranger;
     std::uint64_t order = 0;  ///< admission order: the oldest stranger goes first
+    bool heard = false;       ///< a stranger that has sent bytes, yet no whole header
   };
   struct PerAddress {
     std::size_t strangers = 0, viewers = 0;
@@ -83,7 +88,8 @@ class SessionManager {
   /// Drops `it` from the books; the caller closes the session.
   std::shared_ptr<Session> evict_locked(std::unordered_map<Session*, Entry>::iterator it);
   void uncount_locked(const Entry& entry);
-  /// The oldest stranger from `address`, or from anywhere when empty.
+  /// The oldest stranger from `address` (from anywhere when empty) that has
+  /// sent part of a header; failing that, the oldest that has sent nothing.
   std::unordered_map<Session*, Entry>::iterator oldest_stranger_locked(const std::string& address);
 
   const std::size_t max_viewers_, max_operators_, max_strangers_, max_per_address_;

@@ -48,11 +48,17 @@ std::shared_ptr<Session> SessionManager::evict_locked(std::unordered_map<Session
 
 std::unordered_map<Session*, SessionManager::Entry>::iterator SessionManager::oldest_stranger_locked(
     const std::string& address) {
+  // A stranger just accepted has had no chance to show a token; under a
+  // crowd that reconnects as fast as it is closed, taking the oldest alone
+  // would close an operator's connection before its first read.
+  auto fallback = sessions_.end();
   for (const auto& [order, raw] : strangers_) {
     auto it = sessions_.find(raw);
-    if (it != sessions_.end() && (address.empty() || it->second.address == address)) return it;
+    if (it == sessions_.end() || (!address.empty() && it->second.address != address)) continue;
+    if (it->second.heard) return it;
+    if (fallback == sessions_.end()) fallback = it;
   }
-  return sessions_.end();
+  return fallback;
 }
 
 std::size_t SessionManager::admit(const std::shared_ptr<Session>& session, const std::string& address) {
@@ -118,6 +124,11 @@ std::optional<Role> SessionManager::role_of(Session* session) const {
   const auto it = sessions_.find(session);
   if (it == sessions_.end() || it->second.kind == Kind::stranger) return std::nullopt;
   return it->second.kind == Kind::operator_ ? Role::operator_ : Role::viewer;
+}
+
+void SessionManager::heard(Session* session) {
+  std::lock_guard lock(mutex_);
+  if (auto it = sessions_.find(session); it != sessions_.end()) it->second.heard = true;
 }
 
 void SessionManager::replace(Session* old_session, const std::shared_ptr<Session>& new_session) {

@@ -418,19 +418,23 @@ TEST_F(ServerTest, AReconnectingSlowlorisLocksOutNoOne) {
   ClientOptions quick = client_;
   quick.timeout = 2s;
   int asked = 0, answered = 0;
+  std::string failures;
   auto slowest = std::chrono::steady_clock::duration::zero();
   const auto until = std::chrono::steady_clock::now() + 6s;
   while (std::chrono::steady_clock::now() < until) {
     const auto began = std::chrono::steady_clock::now();
     ++asked;
     try {
-      answered += http_request(quick, "GET", "/api/v1/status").status == 200 ? 1 : 0;
-    } catch (const ClientError&) {
+      const int status = http_request(quick, "GET", "/api/v1/status").status;
+      if (status == 200) ++answered;
+      else failures += " HTTP " + std::to_string(status) + ";";
+    } catch (const ClientError& e) {
+      failures += std::string(" ") + e.what() + ";";
     }
     slowest = std::max(slowest, std::chrono::steady_clock::now() - began);
     std::this_thread::sleep_for(100ms);
   }
-  EXPECT_EQ(answered, asked) << "the slowloris reconnected " << attack.reconnects() << " times";
+  EXPECT_EQ(answered, asked) << "the slowloris reconnected " << attack.reconnects() << " times;" << failures;
   EXPECT_LT(slowest, 1s);
   EXPECT_GT(attack.reconnects(), 200) << "the attack never had its connections closed: it did not push";
   EXPECT_EQ(http_request(client_, "POST", "/api/v1/machine/stop").status, 200);
