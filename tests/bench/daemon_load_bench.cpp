@@ -17,6 +17,15 @@
 // its peak RSS.
 //   ./build/release/tests/bench/bench_daemon_load --benchmark_filter=Soak
 //
+// BM_StopUnderAViewerCrowd/ROUNDS: a time-scaled scan (sim.time_scale = 20)
+// the operator stops with POST /api/v1/machine/stop and aborts, ROUNDS times
+// alone and ROUNDS times while the viewers' whole budget is held (48 viewer
+// WebSockets and 16 viewers fetching the mesh as fast as they can: 64 =
+// max_connections) and 64 idle connections without a token sit open. Prints
+// the medians and worst of: the stop's answer, the time until the status says
+// paused, and the abort's answer; and how many operator calls were refused.
+//   ./build/release/tests/bench/bench_daemon_load --benchmark_filter=StopUnder
+//
 // The machine is shared: the ratios compare runs within one process, and
 // the load average is printed with them.
 
@@ -30,8 +39,10 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <mutex>
 #include <optional>
 #include <regex>
+#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -332,6 +343,130 @@ void BM_MeshFetchersAndTheScan(benchmark::State& state) {
   state.counters["load_after"] = load_average();
 }
 BENCHMARK(BM_MeshFetchersAndTheScan)->Arg(5)->Iterations(1)->Unit(benchmark::kSecond);
+
+/// Viewers holding a WebSocket open and reading every event until stopped.
+class Crowd {
+ public:
+  Crowd(const lamina::protocol::ClientOptions& options, int count) {
+    for (int i = 0; i < count; ++i) threads_.emplace_back([this, options] { run(options); });
+  }
+  ~Crowd() {
+    stop_ = true;
+    for (auto& t : threads_) t.join();
+  }
+  int connected() const { return connected_.load(); }
+  int refused() const { return refused_.load(); }
+
+ private:
+  void run(lamina::protocol::ClientOptions options) {
+    options.timeout = std::chrono::milliseconds(300);
+    while (!stop_) {
+      try {
+        lamina::protocol::EventStream stream(options, std::nullopt);
+        ++connected_;
+        struct Down {
+          std::atomic<int>& n;
+          ~Down() { --n; }
+        } down{connected_};
+        while (!stop_) {
+          try {
+            (void)stream.next();
+          } catch (const std::exception&) {
+            break;  // read timeout: no event in 300 ms (a paused scan); reconnect
+          }
+        }
+      } catch (const lamina::protocol::UpgradeRefused&) {
+        ++refused_;
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      } catch (const std::exception&) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      }
+    }
+  }
+  std::atomic<bool> stop_{false};
+  std::atomic<int> connected_{0}, refused_{0};
+  std::vector<std::thread> threads_;
+};
+
+void BM_StopUnderAViewerCrowd(benchmark::State& state) {
+  const int rounds = static_cast<int>(state.range(0));
+  // Every client shares 127.0.0.1: the per-address limit is the viewer budget.
+  Daemon daemon("stop", {"sim.time_scale=20", "http.max_connections_per_address=64"});
+  if (!daemon.error.empty()) return state.SkipWithError(daemon.error.c_str());
+  using ms = std::chrono::duration<double, std::milli>;
+  struct Figures {
+    std::vector<double> answer_ms, paused_ms, abort_ms;
+    int refused = 0;
+  } alone, crowd;
+  std::string failure;
+  // One stop: start, let it scan, stop, wait for "paused", abort, wait for "aborted".
+  auto fail = [&](std::string why) {
+    failure = std::move(why);
+    return false;
+  };
+  auto one_stop = [&](Figures& into) {
+    const auto started = lamina::protocol::http_request(daemon.client(), "POST", "/api/v1/scan", R"({"levels": 40})");
+    if (started.status != 202) return fail("start: " + std::to_string(started.status) + " " + started.body);
+    for (int i = 0; i < 500 && daemon.status().value("state", "") != "scanning"; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    std::this_thread::sleep_for(std::chrono::milliseconds(400));  // mid-level
+    const auto began = Clock::now();
+    const auto stop = lamina::protocol::http_request(daemon.client(), "POST", "/api/v1/machine/stop");
+    into.answer_ms.push_back(ms(Clock::now() - began).count());
+    if (stop.status != 200) ++into.refused;
+    std::string state_now;
+    while ((state_now = daemon.status().value("state", "")) != "paused" && Clock::now() - began < std::chrono::seconds(30))
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    if (state_now != "paused") return fail("the scan did not pause: " + state_now);
+    into.paused_ms.push_back(ms(Clock::now() - began).count());
+    const auto abort_began = Clock::now();
+    const auto aborted = lamina::protocol::http_request(daemon.client(), "POST", "/api/v1/scan/abort");
+    into.abort_ms.push_back(ms(Clock::now() - abort_began).count());
+    if (aborted.status != 200) ++into.refused;
+    for (int i = 0; i < 3000 && daemon.status().value("state", "") != "aborted"; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    return true;
+  };
+  int viewers_connected = 0, viewers_refused = 0;
+  for (auto _ : state) {
+    for (int round = 0; round < rounds; ++round)
+      if (!one_stop(alone)) return state.SkipWithError(failure.c_str());
+    {
+      Crowd watchers(daemon.client(k_viewer), 48);
+      Fetchers fetchers(daemon.port, 16, "/api/v1/mesh?format=ply");
+      net::io_context io;
+      std::vector<tcp::socket> idle;
+      for (int i = 0; i < 64; ++i) {
+        idle.emplace_back(io);
+        boost::system::error_code ec;
+        idle.back().connect(tcp::endpoint(net::ip::make_address("127.0.0.1"),
+                                          static_cast<unsigned short>(std::stoi(daemon.port))), ec);
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // the crowd is in
+      for (int round = 0; round < rounds; ++round) {
+        viewers_connected = std::max(viewers_connected, watchers.connected());
+        if (!one_stop(crowd)) return state.SkipWithError(failure.c_str());
+      }
+      viewers_refused = watchers.refused();
+    }
+  }
+  auto worst = [](const std::vector<double>& v) { return *std::max_element(v.begin(), v.end()); };
+  std::printf("stop answered: alone median %.1f ms (worst %.1f), crowd median %.1f ms (worst %.1f)\n",
+              median(alone.answer_ms), worst(alone.answer_ms), median(crowd.answer_ms), worst(crowd.answer_ms));
+  state.counters["stop_answer_ms_alone"] = median(alone.answer_ms);
+  state.counters["stop_answer_ms_crowd"] = median(crowd.answer_ms);
+  state.counters["stop_answer_ms_crowd_worst"] = worst(crowd.answer_ms);
+  state.counters["paused_ms_alone"] = median(alone.paused_ms);
+  state.counters["paused_ms_crowd"] = median(crowd.paused_ms);
+  state.counters["paused_ms_crowd_worst"] = worst(crowd.paused_ms);
+  state.counters["abort_answer_ms_alone"] = median(alone.abort_ms);
+  state.counters["abort_answer_ms_crowd"] = median(crowd.abort_ms);
+  state.counters["operator_refused"] = alone.refused + crowd.refused;
+  state.counters["viewer_ws_connected_max"] = viewers_connected;
+  state.counters["viewer_ws_refused"] = viewers_refused;
+  state.counters["load"] = load_average();
+}
+BENCHMARK(BM_StopUnderAViewerCrowd)->Arg(5)->Iterations(1)->Unit(benchmark::kSecond);
 
 void BM_SoakScans(benchmark::State& state) {
   const int scans = static_cast<int>(state.range(0));
