@@ -58,6 +58,7 @@ std::size_t payload_size(const Refinement& r) { return 4 + 8 + 3 * 4 + str_size(
 std::size_t payload_size(const Fault& r) { return 4 + str_size(r.reason); }
 std::size_t payload_size(const Resume&) { return 4; }
 std::size_t payload_size(const ScanEnd& r) { return 1 + str_size(r.detail); }
+std::size_t payload_size(const Probing&) { return 8 + 8 + 8; }
 
 /// Reads a payload; any overrun sets failed() and yields zeros.
 class Reader {
@@ -117,6 +118,7 @@ void encode_payload(Writer& w, const Refinement& r) {
 void encode_payload(Writer& w, const Fault& r) { w.u32(static_cast<std::uint32_t>(r.code)), w.str(r.reason); }
 void encode_payload(Writer& w, const Resume& r) { w.u32(r.level); }
 void encode_payload(Writer& w, const ScanEnd& r) { w.u8(static_cast<std::uint8_t>(r.outcome)), w.str(r.detail); }
+void encode_payload(Writer& w, const Probing& r) { w.u64(r.probe_moves), w.u64(r.touches), w.f64(r.elapsed_s); }
 
 bool decode_payload(std::uint8_t type, Reader& in, Record& out) {
   switch (type) {
@@ -172,6 +174,13 @@ bool decode_payload(std::uint8_t type, Reader& in, Record& out) {
       r.outcome = static_cast<ScanEnd::Outcome>(outcome);
       r.detail = in.str();
       out = std::move(r);
+      break;
+    }
+    case 9: {
+      Probing r;
+      r.probe_moves = in.u64(), r.touches = in.u64(), r.elapsed_s = in.f64();
+      if (!(r.elapsed_s >= 0) || r.touches > r.probe_moves) return false;
+      out = r;
       break;
     }
     default: return false;

@@ -5,6 +5,7 @@
 //
 //   file   := magic record*                     magic = "LAMJRNL1"
 //   record := length:u32  crc:u32  type:u8  payload[length - 1]
+//             type = 1 + the Record alternative's index (9: Probing)
 //             crc = crc32(length bytes, type, payload); integers little-endian,
 //             doubles as IEEE-754 bits, strings as u32 size + bytes.
 //
@@ -97,7 +98,18 @@ struct ScanEnd {
   friend bool operator==(const ScanEnd&, const ScanEnd&) = default;
 };
 
-using Record = std::variant<ScanStart, LevelStart, Hit, LevelEnd, Refinement, Fault, Resume, ScanEnd>;
+/// The scan's probing figures so far, across every process that worked on
+/// it: written before each LevelEnd, so that a resumed scan's report adds
+/// its own to them (the probing of a level a kill interrupted is lost with
+/// the level, and counted again when it is re-probed).
+struct Probing {
+  std::uint64_t probe_moves = 0;
+  std::uint64_t touches = 0;
+  double elapsed_s = 0;         ///< machine time, s
+  friend bool operator==(const Probing&, const Probing&) = default;
+};
+
+using Record = std::variant<ScanStart, LevelStart, Hit, LevelEnd, Refinement, Fault, Resume, ScanEnd, Probing>;
 
 inline constexpr char k_magic[8] = {'L', 'A', 'M', 'J', 'R', 'N', 'L', '1'};
 inline constexpr std::size_t k_header_bytes = 8;      ///< length + crc

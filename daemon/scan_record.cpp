@@ -282,6 +282,17 @@ void ScanRecord::count_probe(bool touched) {
   touches_ += touched;
 }
 
+void ScanRecord::carry_probing(std::uint64_t probe_moves, std::uint64_t touches) {
+  std::lock_guard lock(mutex_);
+  probe_moves_ = probe_moves;
+  touches_ = touches;
+}
+
+ScanRecord::ProbeCounts ScanRecord::probe_counts() const {
+  std::lock_guard lock(mutex_);
+  return {probe_moves_, touches_};
+}
+
 protocol::StatusSnapshot ScanRecord::status() const {
   std::lock_guard lock(mutex_);
   protocol::StatusSnapshot status = status_;
@@ -375,9 +386,10 @@ json ScanRecord::report() const {
   json probing;
   {
     std::lock_guard lock(mutex_);
-    // Counted by this daemon process: after a resume, since the resume.
-    // elapsed_s is the in-process machine's own clock, else wall time (a
-    // real machine's; a time-scaled lamina-sim ran `time_scale` times more).
+    // The scan's, across restarts: a resumed scan goes on from its journal's
+    // last Probing record. elapsed_s is the in-process machine's own clock,
+    // else wall time (a real machine's; a time-scaled lamina-sim ran
+    // `time_scale` times more).
     probing = {{"probe_moves", probe_moves_}, {"touches", touches_}, {"elapsed_s", machine_time_s_}};
     check = check_;
     report = skin_report_locked();

@@ -65,6 +65,14 @@ public:
   void set_machine_time(double elapsed_s, std::optional<double> remaining_s);
   /// One measuring probe move (a table) or one take-point press (an arm).
   void count_probe(bool touched);
+  /// A resumed scan: the probe moves and touches counted before the restart
+  /// (its journal's last Probing record), which this process's add to.
+  void carry_probing(std::uint64_t probe_moves, std::uint64_t touches);
+  struct ProbeCounts {
+    std::uint64_t probe_moves = 0, touches = 0;
+  };
+  /// The scan's probe moves and touches so far.
+  ProbeCounts probe_counts() const;
 
   // ---- read by the service (any thread)
   protocol::StatusSnapshot status() const;
@@ -117,7 +125,7 @@ private:
   mutable std::mutex mutex_;
   protocol::StatusSnapshot status_;
   double machine_time_s_ = 0;
-  std::uint64_t probe_moves_ = 0, touches_ = 0;  ///< by this process (since start or resume)
+  std::uint64_t probe_moves_ = 0, touches_ = 0;  ///< the scan's, before a restart included
   std::optional<double> remaining_machine_time_s_;
   std::optional<std::array<double, 3>> device_position_;
   std::map<double, LevelEntry> levels_;  ///< by z

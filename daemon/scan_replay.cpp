@@ -85,7 +85,10 @@ std::optional<std::string> ScanSession::resume_claimed() {
     constexpr std::uint32_t k_none = UINT32_MAX;
     std::uint32_t unfinished = k_none;  // id of a level started but not ended
     for (const auto& record : replay.records) {
-      if (const auto* r = std::get_if<journal::Refinement>(&record)) {
+      if (const auto* r = std::get_if<journal::Probing>(&record)) {
+        run->machine_time_before_s = r->elapsed_s;
+        parts_.record->carry_probing(r->probe_moves, r->touches);
+      } else if (const auto* r = std::get_if<journal::Refinement>(&record)) {
         refinements[r->level] = {static_cast<int>(r->depth), true};
         run->next_refined_id = std::max<std::uint32_t>(run->next_refined_id,
                                                        r->level + 1 - static_cast<std::uint32_t>(run->planned.size()));

@@ -31,6 +31,9 @@ bool ScanSession::scan_level(Run& run, Level& level) {
   const bool walked = config_.scan.strategy == ScanStrategy::trace ? trace_level(run, level, finished_hits)
                                                                    : walk_level(run, level, finished_hits);
   if (!walked) return false;
+  // The figures so far ride with the level end, so a resume adds to them.
+  const auto counts = parts_.record->probe_counts();
+  (void)run.journal->append(journal::Probing{counts.probe_moves, counts.touches, machine_elapsed_s(run)});
   // The level's fsync waits until its mesh is published (settle_journal).
   (void)run.journal->append_sync_owed(journal::LevelEnd{level.id, static_cast<std::uint32_t>(level.hits.size())});
   return true;
@@ -52,9 +55,9 @@ std::optional<double> sim_clock_s(const std::shared_ptr<drivers::Device>& device
 
 double ScanSession::machine_elapsed_s(const Run& run) const {
   if (run.sim_started_s) {
-    if (auto now = sim_clock_s(parts_.device)) return *now - *run.sim_started_s;
+    if (auto now = sim_clock_s(parts_.device)) return run.machine_time_before_s + (*now - *run.sim_started_s);
   }
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - run.started).count();
+  return run.machine_time_before_s + std::chrono::duration<double>(std::chrono::steady_clock::now() - run.started).count();
 }
 
 void ScanSession::run_scan(Run& run) {

@@ -64,6 +64,7 @@ struct ScanSession::Run {
   std::uint32_t next_refined_id = 0;
   std::chrono::steady_clock::time_point started = std::chrono::steady_clock::now();
   std::optional<double> sim_started_s;   ///< the in-process machine's clock when the run (re)started
+  double machine_time_before_s = 0;      ///< machine time the scan took before a restart (its journal's)
   std::unique_ptr<TraceStream> trace;    ///< arms: the operator's traces
   std::unique_ptr<StylusMotion> motion;  ///< tables: where the stylus may go
 };

@@ -45,6 +45,7 @@ std::vector<journal::Record> sample_records() {
   records.push_back(journal::LevelStart{0, 1.0});
   for (std::uint32_t i = 0; i < 5; ++i)
     records.push_back(journal::Hit{0, i, {150.0 + i, 120.5, 1.0}, {0, 1, 0}});
+  records.push_back(journal::Probing{12, 5, 321.25});
   records.push_back(journal::LevelEnd{0, 5});
   records.push_back(journal::Refinement{7, 2.0, 0, 1, 1, "slab 0-1 ambiguous"});
   records.push_back(journal::Fault{5, "ALARM:1 hard limit"});
