@@ -6,6 +6,7 @@
 #include <boost/asio/executor_work_guard.hpp>
 #include <boost/asio/io_context.hpp>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -15,6 +16,7 @@
 #include <iterator>
 #include <numbers>
 #include <thread>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -283,6 +285,52 @@ TEST_F(ScanSessionTest, RefusesASecondScanWhileOneRuns) {
   EXPECT_EQ(session_->wait(), ScanState::done);
 }
 
+// Two simultaneous starts from idle started two scans in 4 of 5 rounds (two
+// folders, one caller stuck in join(), a scan that started by itself after
+// the abort); eight ended the process. Of N starts released together exactly
+// one wins and the others are refused as a conflict, each without waiting on
+// the running scan.
+TEST_F(ScanSessionTest, OfSimultaneousStartsExactlyOneWins) {
+  build(2000);
+  const auto state_dir = config_.daemon.state_dir;
+  for (int round = 0; round < 4; ++round) {
+    constexpr int k_starts = 8;
+    std::atomic<int> ready{0};
+    std::atomic<bool> go{false};
+    std::vector<protocol::Result<std::string>> results(k_starts, protocol::ServiceError{});
+    std::vector<double> seconds(k_starts, 0);
+    std::vector<std::thread> starters;
+    for (int i = 0; i < k_starts; ++i)
+      starters.emplace_back([&, i] {
+        ++ready;
+        while (!go) std::this_thread::yield();
+        const auto began = std::chrono::steady_clock::now();
+        results[static_cast<std::size_t>(i)] = session_->start(std::nullopt);
+        seconds[static_cast<std::size_t>(i)] =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - began).count();
+      });
+    while (ready < k_starts) std::this_thread::yield();
+    go = true;
+    for (auto& t : starters) t.join();
+    int won = 0, conflicts = 0;
+    for (const auto& r : results) {
+      won += r.ok();
+      conflicts += !r.ok() && r.error().kind == protocol::ServiceErrorKind::conflict;
+    }
+    EXPECT_EQ(won, 1) << "round " << round;
+    EXPECT_EQ(conflicts, k_starts - 1) << "round " << round;
+    // A hang detector, not a speed target: the old code joined the running scan's thread.
+    EXPECT_LT(*std::max_element(seconds.begin(), seconds.end()), 10.0) << "round " << round;
+    ASSERT_TRUE(session_->abort().ok());
+    EXPECT_EQ(session_->wait(), ScanState::aborted);
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    EXPECT_EQ(session_->state(), ScanState::aborted) << "a scan started by itself after the abort, round " << round;
+    std::size_t folders = 0;
+    for (const auto& entry : std::filesystem::directory_iterator(state_dir)) folders += entry.is_directory();
+    EXPECT_EQ(folders, static_cast<std::size_t>(round + 1)) << "scan folders after round " << round;
+  }
+}
+
 TEST_F(ScanSessionTest, AbortKeepsWhatWasScanned) {
   build();
   ASSERT_TRUE(session_->start(std::nullopt).ok());
@@ -316,6 +364,34 @@ TEST_F(ScanSessionTest, ResumesAnInterruptedScanFromItsJournal) {
   EXPECT_EQ(check.genus, 0);
   // Nothing more to resume.
   EXPECT_FALSE(session_->resume_from_journal());
+}
+
+// A resumed scan's report.json counted only the last process's probing
+// (12,468 s against 46,639 s uninterrupted). The same scan, once whole and
+// once interrupted after 4 levels and resumed by a fresh record, probes the
+// same moves: the level the interruption cut is probed again whole, and
+// only what it had probed before the cut is not counted.
+TEST_F(ScanSessionTest, ProbingFiguresAddUpAcrossAResume) {
+  build(2000);
+  ASSERT_TRUE(session_->start(std::nullopt).ok());
+  ASSERT_EQ(session_->wait(), ScanState::done);
+  const auto whole = record_->report()["probing"];
+  ASSERT_GT(whole.value("probe_moves", 0), 0);
+
+  config_.daemon.state_dir = dir_ / "state-resumed";
+  restart(config_);
+  ASSERT_TRUE(session_->start(std::nullopt).ok());
+  ASSERT_NO_FATAL_FAILURE(interrupt_after(4));
+  restart(config_);
+  ASSERT_TRUE(session_->resume_from_journal());
+  ASSERT_EQ(session_->wait(), ScanState::done);
+  const auto resumed = record_->report()["probing"];
+  EXPECT_EQ(resumed.value("probe_moves", 0), whole.value("probe_moves", 0)) << resumed.dump() << " vs " << whole.dump();
+  EXPECT_EQ(resumed.value("touches", 0), whole.value("touches", 0));
+  // Machine time: the same moves, and a homing more at the resume.
+  EXPECT_GE(resumed.value("elapsed_s", 0.0), 0.99 * whole.value("elapsed_s", 0.0));
+  EXPECT_LE(resumed.value("elapsed_s", 0.0), 1.5 * whole.value("elapsed_s", 0.0));
+  EXPECT_DOUBLE_EQ(record_->status().extra.value("machine_time_s", 0.0), resumed.value("elapsed_s", 0.0));
 }
 
 /// Makes the configured assembler, but one to which level z = `z` cannot be assembled.
