@@ -165,6 +165,11 @@ void ScanSession::launch(std::unique_ptr<Run> run) {
     busy_ = true;
     starting_ = false;
     scan_id_ = run->id;
+    // Not the last scan's done or aborted any more: claim() takes those for
+    // a scan writing its results and waits for its thread, which would make
+    // a start wait out this whole scan and then start another by itself.
+    // run_scan() publishes its own first state at once.
+    state_ = ScanState::homing;
   }
   changed_.notify_all();
   worker_ = std::thread([this, run = std::shared_ptr<Run>(std::move(run))] {

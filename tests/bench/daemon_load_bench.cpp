@@ -264,6 +264,9 @@ class Watchers {
     stop_ = true;
     for (auto& t : threads_) t.join();
   }
+  /// A watcher blocked in a read returns with the next event only: call
+  /// this, then make events (start a scan), then destroy.
+  void request_stop() { stop_ = true; }
   std::size_t events() const { return events_.load(); }
 
  private:
@@ -356,6 +359,8 @@ class Crowd {
   }
   int connected() const { return connected_.load(); }
   int refused() const { return refused_.load(); }
+  /// As Watchers::request_stop: a read returns with the next event only.
+  void request_stop() { stop_ = true; }
 
  private:
   void run(lamina::protocol::ClientOptions options) {
@@ -448,7 +453,11 @@ void BM_StopUnderAViewerCrowd(benchmark::State& state) {
         if (!one_stop(crowd)) return state.SkipWithError(failure.c_str());
       }
       viewers_refused = watchers.refused();
+      // The watchers' reads return with the next event: a scan makes them.
+      watchers.request_stop();
+      (void)lamina::protocol::http_request(daemon.client(), "POST", "/api/v1/scan", R"({"levels": 40})");
     }
+    (void)lamina::protocol::http_request(daemon.client(), "POST", "/api/v1/scan/abort");
   }
   auto worst = [](const std::vector<double>& v) { return *std::max_element(v.begin(), v.end()); };
   std::printf("stop answered: alone median %.1f ms (worst %.1f), crowd median %.1f ms (worst %.1f)\n",
@@ -490,6 +499,10 @@ void BM_SoakScans(benchmark::State& state) {
     }
     events = static_cast<double>(watchers.events());
     fetches = static_cast<double>(meshes.requests() + status.requests());
+    // The watchers' reads return with the next event: a scan makes them.
+    watchers.request_stop();
+    std::string why;
+    (void)daemon.scan(plan, why);
   }
   // Growth per scan over scans 10..N: a least-squares slope (the first
   // scans fill caches and arenas).
