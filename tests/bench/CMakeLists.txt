@@ -26,3 +26,5 @@ target_compile_definitions(bench_daemon_load PRIVATE LAMINA_LAMINAD="$<TARGET_FI
   LAMINA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_include_directories(bench_daemon_load PRIVATE ${PROJECT_SOURCE_DIR})
 add_dependencies(bench_daemon_load laminad)
+lamina_add_bench(inspect SOURCES inspect_bench.cpp DEPS lamina_reconstruct)
+target_compile_definitions(bench_inspect PRIVATE LAMINA_CGAL_MESHES="${LAMINA_CGAL_MESHES}")
