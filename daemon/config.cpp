@@ -7,6 +7,7 @@
 #include <functional>
 #include <iterator>
 #include <limits>
+#include <map>
 #include <set>
 #include <sstream>
 #include <vector>
@@ -20,10 +21,12 @@
 
 namespace lamina::daemon {
 
-ConfigError::ConfigError(std::string file, std::size_t line, std::string option, std::string problem)
+ConfigError::ConfigError(std::string file, std::size_t line, std::string option, std::string problem,
+                         bool beyond_machine)
     : std::runtime_error(file + (line ? ":" + std::to_string(line) : std::string()) + ": " +
                          (option.empty() ? std::string() : option + ": ") + problem),
-      file_(std::move(file)), option_(std::move(option)), problem_(std::move(problem)), line_(line) {}
+      file_(std::move(file)), option_(std::move(option)), problem_(std::move(problem)), line_(line),
+      beyond_machine_(beyond_machine) {}
 
 const char* to_string(DriverKind d) noexcept {
   switch (d) {
@@ -31,6 +34,7 @@ const char* to_string(DriverKind d) noexcept {
     case DriverKind::grbl: return "grbl";
     case DriverKind::modbus: return "modbus";
     case DriverKind::arm: return "arm";
+    case DriverKind::ippdme: return "ippdme";
   }
   return "?";
 }
@@ -85,9 +89,10 @@ std::size_t line_of(const toml::node& node) { return node.source().begin.line; }
 /// rest can be reported as unknown.
 class Table {
 public:
-  Table(const std::string& file, const toml::table* table, std::string name, std::size_t fallback_line)
+  Table(const std::string& file, const toml::table* table, std::string name, std::size_t fallback_line,
+        const std::map<std::string, std::size_t>* key_lines = nullptr)
       : file_(file), table_(table), name_(std::move(name)),
-        line_(table && line_of(*table) ? line_of(*table) : fallback_line) {}
+        line_(table && line_of(*table) ? line_of(*table) : fallback_line), key_lines_(key_lines) {}
 
   bool present() const noexcept { return table_ != nullptr; }
   bool has(std::string_view key) const { return table_ && table_->contains(key); }
@@ -96,11 +101,17 @@ public:
   std::string option(std::string_view key) const { return name_ + "." + std::string(key); }
   std::size_t line_of_key(std::string_view key) const {
     if (const toml::node* n = table_ ? table_->get(key) : nullptr; n && line_of(*n)) return line_of(*n);
+    if (key_lines_)  // a table built from a JSON plan: the lines of its body
+      if (const auto it = key_lines_->find(std::string(key)); it != key_lines_->end()) return it->second;
     return line_;
   }
 
   [[noreturn]] void fail(std::string_view key, const std::string& problem) const {
     throw ConfigError(file_, line_of_key(key), option(key), problem);
+  }
+  /// A value this machine cannot reach (see ConfigError::beyond_machine).
+  [[noreturn]] void fail_beyond_machine(std::string_view key, const std::string& problem) const {
+    throw ConfigError(file_, line_of_key(key), option(key), problem, true);
   }
   [[noreturn]] void fail_table(const std::string& problem) const { throw ConfigError(file_, line_, name_, problem); }
 
@@ -189,8 +200,8 @@ public:
     for (const auto& [key, node] : *table_) {
       const std::string k(key.str());
       if (known_.count(k)) continue;
-      const std::size_t line = line_of(node) ? line_of(node) : line_;
-      throw ConfigError(file_, line, option(k), "unknown option" + did_you_mean(k, known_));
+      // A TOML node's own line, or (a posted plan) the line of its key in the body.
+      throw ConfigError(file_, line_of_key(k), option(k), "unknown option" + did_you_mean(k, known_));
     }
   }
 
@@ -214,6 +225,7 @@ private:
   const toml::table* table_;
   std::string name_;
   std::size_t line_;
+  const std::map<std::string, std::size_t>* key_lines_;
   std::set<std::string> known_;
 };
 
@@ -308,6 +320,15 @@ void read_registers(Table& t, ModbusRegisterMap& map) {
   t.reject_unknown();
 }
 
+void read_ippdme(Table& t, IppdmeConfig& out) {
+  out.host = t.string("host", out.host);
+  out.port = static_cast<std::uint16_t>(t.integer("port", out.port, 1, 65535));
+  out.tool = t.string("tool", out.tool, true);
+  out.connect_timeout_s = in_range(t, "connect_timeout_s", out.connect_timeout_s, 0.01, 600);
+  out.reply_timeout_s = in_range(t, "reply_timeout_s", out.reply_timeout_s, 0.01, 600);
+  t.reject_unknown();
+}
+
 void read_modbus(Table& t, ModbusConfig& out) {
   out.transport = static_cast<ModbusTransport>(t.choice<2>("transport", 0, {"tcp", "rtu"}));
   out.host = t.string("host", out.host);
@@ -346,7 +367,7 @@ std::array<double, 4> plane_box(const drivers::Envelope& e, const PlaneFrame& f)
 void read_machine(Table& t, Config& config, const std::filesystem::path& base) {
   MachineConfig& m = config.machine;
   m.kind = static_cast<drivers::MachineKind>(t.choice<2>("kind", 0, {"table", "arm"}));
-  m.driver = static_cast<DriverKind>(t.choice<4>("driver", 0, {"sim", "grbl", "modbus", "arm"}));
+  m.driver = static_cast<DriverKind>(t.choice<5>("driver", 0, {"sim", "grbl", "modbus", "arm", "ippdme"}));
   const auto lo = t.vector<3>("envelope_min", {m.envelope.min.x, m.envelope.min.y, m.envelope.min.z});
   const auto hi = t.vector<3>("envelope_max", {m.envelope.max.x, m.envelope.max.y, m.envelope.max.z});
   for (int axis = 0; axis < 3; ++axis)
@@ -369,8 +390,10 @@ void read_machine(Table& t, Config& config, const std::filesystem::path& base) {
 
   Table serial = t.sub("serial");
   Table modbus = t.sub("modbus");
+  Table ippdme = t.sub("ippdme");
   read_serial(serial, m.serial, base);
   read_modbus(modbus, m.modbus);
+  read_ippdme(ippdme, m.ippdme);
   const bool needs_serial = m.driver == DriverKind::grbl || m.driver == DriverKind::arm ||
                             (m.driver == DriverKind::modbus && m.modbus.transport == ModbusTransport::rtu);
   if (needs_serial && !serial.present())
@@ -390,10 +413,13 @@ void read_probe(Table& t, ProbeConfig& p) {
   t.reject_unknown();
 }
 
-void read_scan(Table& t, Config& config) {
+/// The [scan] table, or a plan posted to the API (then `config.scan` holds
+/// the configured values, and a field the plan leaves out keeps its value).
+void read_scan(Table& t, Config& config, bool plan) {
   ScanConfig& s = config.scan;
+  const ScanConfig configured = s;
   const MachineConfig& m = config.machine;
-  const auto normal = t.vector<3>("normal", {0, 0, 1});
+  const auto normal = t.vector<3>("normal", {s.normal.x, s.normal.y, s.normal.z});
   const auto frame = make_plane_frame({normal[0], normal[1], normal[2]});
   if (!frame) t.fail("normal", "must be a non-zero vector");
   s.normal = frame->n;
@@ -404,39 +430,52 @@ void read_scan(Table& t, Config& config) {
   if (!(s.z_min < s.z_max))
     t.fail("z_max", "must exceed z_min (" + format_number(s.z_min) + " >= " + format_number(s.z_max) + ")");
   const std::string envelope_range = "[" + format_number(level_lo) + ", " + format_number(level_hi) + "]";
-  if (s.z_min < level_lo) t.fail("z_min", "lies outside the envelope, whose levels span " + envelope_range);
-  if (s.z_max > level_hi) t.fail("z_max", "lies outside the envelope, whose levels span " + envelope_range);
+  if (s.z_min < level_lo) t.fail_beyond_machine("z_min", "lies outside the envelope, whose levels span " + envelope_range);
+  if (s.z_max > level_hi) t.fail_beyond_machine("z_max", "lies outside the envelope, whose levels span " + envelope_range);
 
   const bool has_spacing = t.has("spacing"), has_levels = t.has("levels");
   if (has_spacing && has_levels) t.fail("levels", "give either scan.spacing or scan.levels, not both");
-  if (has_levels) {
-    s.levels = static_cast<int>(t.integer("levels", 40, 2, 100000));
+  // A plan that names neither keeps the configured one of the two.
+  if (has_levels || (!has_spacing && s.levels)) {
+    s.levels = static_cast<int>(t.integer("levels", s.levels.value_or(40), 2, 100000));
+    s.spacing.reset();
   } else {
-    s.spacing = positive(t, "spacing", 2.0);
+    s.spacing = positive(t, "spacing", s.spacing.value_or(2.0));
+    s.levels.reset();
     if (*s.spacing > s.z_max - s.z_min)
       t.fail("spacing", "is larger than the range z_max - z_min = " + format_number(s.z_max - s.z_min));
     if ((s.z_max - s.z_min) / *s.spacing > 100000) t.fail("spacing", "gives more than 100000 levels");
   }
-  (void)t.get(has_levels ? "spacing" : "levels");
+  // Both names are known, whichever of the two was read: a misspelt one
+  // then gets its "did you mean" (a plan naming neither reads `levels` when
+  // the config has it, so `spacing` was never asked for).
+  (void)t.get("spacing");
+  (void)t.get("levels");
 
-  s.strategy = static_cast<ScanStrategy>(t.choice<3>("strategy", 0, {"contour-follow", "radial", "trace"}));
+  s.strategy = static_cast<ScanStrategy>(
+      t.choice<3>("strategy", static_cast<std::size_t>(s.strategy), {"contour-follow", "radial", "trace"}));
   const bool arm = m.kind == drivers::MachineKind::arm;
   if (arm && s.strategy != ScanStrategy::trace)
     t.fail("strategy", std::string("an arm scans with strategy \"trace\", not \"") + to_string(s.strategy) + "\"");
   if (!arm && s.strategy == ScanStrategy::trace)
     t.fail("strategy", "\"trace\" is for arms (machine.kind = \"arm\"); a table uses contour-follow or radial");
 
+  // The region defaults to the envelope seen along the normal; a plan that
+  // keeps the configured normal keeps the configured region too.
   const auto box = plane_box(m.envelope, *frame);
-  const auto rmin = t.vector<2>("region_min", {box[0], box[1]});
-  const auto rmax = t.vector<2>("region_max", {box[2], box[3]});
+  const bool keep_region = plan && s.normal == configured.normal;
+  const auto rmin = t.vector<2>("region_min", keep_region ? std::array<double, 2>{s.region_min[0], s.region_min[1]}
+                                                          : std::array<double, 2>{box[0], box[1]});
+  const auto rmax = t.vector<2>("region_max", keep_region ? std::array<double, 2>{s.region_max[0], s.region_max[1]}
+                                                          : std::array<double, 2>{box[2], box[3]});
   for (int axis = 0; axis < 2; ++axis) {
     if (!(rmin[axis] < rmax[axis]))
       t.fail("region_max", std::string("must exceed region_min on ") + "uv"[axis]);
     if (rmin[axis] < box[axis] - 1e-9)
-      t.fail("region_min", std::string("lies outside the envelope on ") + (s.normal.z == 1 ? "XY"[axis] : "uv"[axis]) +
+      t.fail_beyond_machine("region_min", std::string("lies outside the envelope on ") + (s.normal.z == 1 ? "XY"[axis] : "uv"[axis]) +
                                " (envelope from " + format_number(box[axis]) + ")");
     if (rmax[axis] > box[axis + 2] + 1e-9)
-      t.fail("region_max", std::string("lies outside the envelope on ") + (s.normal.z == 1 ? "XY"[axis] : "uv"[axis]) +
+      t.fail_beyond_machine("region_max", std::string("lies outside the envelope on ") + (s.normal.z == 1 ? "XY"[axis] : "uv"[axis]) +
                                " (envelope to " + format_number(box[axis + 2]) + ")");
     s.region_min[axis] = rmin[axis];
     s.region_max[axis] = rmax[axis];
@@ -450,9 +489,15 @@ void read_scan(Table& t, Config& config) {
   s.gap_factor = in_range(t, "gap_factor", s.gap_factor, 1.1, 100);
   s.outlier_distance = non_negative(t, "outlier_distance", s.outlier_distance);
   s.curvature_spacing = t.boolean("curvature_spacing", s.curvature_spacing);
+  s.min_feature = positive(t, "min_feature", s.min_feature);
+  if (s.min_feature > region_size)
+    t.fail("min_feature", "is larger than the search region (" + format_number(region_size) + " mm)");
 
   // Moves between contours run at clearance_z: on a vertical sweep it must
   // clear the top level.
+  if (s.normal.x == 0 && s.normal.y == 0 && s.normal.z > 0 && !(m.clearance_z > s.z_max) && plan)
+    t.fail_beyond_machine("z_max", "must be below machine.clearance_z (" + format_number(s.z_max) + " >= " +
+                        format_number(m.clearance_z) + "): moves between contours run at that height");
   if (s.normal.x == 0 && s.normal.y == 0 && s.normal.z > 0 && !(m.clearance_z > s.z_max))
     throw ConfigError(config.source.string(), t.line_of_key("z_max"), "machine.clearance_z",
                       "must be above scan.z_max (" + format_number(m.clearance_z) +
@@ -561,11 +606,97 @@ Config parse_config(std::string_view text, const std::filesystem::path& source) 
   Table probe = section("probe");
   read_probe(probe, config.probe);
   Table scan = section("scan");
-  read_scan(scan, config);
+  read_scan(scan, config, false);
   Table sim_table = section("sim");
   read_sim(sim_table, config, base);
 
   return config;
+}
+
+namespace {
+
+const char* json_type_name(const nlohmann::json& value) {
+  if (value.is_object()) return "object";
+  if (value.is_array()) return "array";
+  if (value.is_string()) return "string";
+  if (value.is_boolean()) return "boolean";
+  if (value.is_number_integer()) return "integer";
+  if (value.is_number()) return "number";
+  return "null";
+}
+
+void add_to_array(toml::array& array, const nlohmann::json& value);
+
+/// The JSON value `key: value` as the TOML node the [scan] reader takes.
+/// Throws std::invalid_argument on what TOML has no value for (null, an
+/// integer beyond 64 bits).
+void add_to_table(toml::table& table, const std::string& key, const nlohmann::json& value) {
+  if (value.is_number_unsigned() &&
+      value.get<std::uint64_t>() > static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max()))
+    throw std::invalid_argument("is too large a number");
+  if (value.is_boolean()) {
+    table.insert(key, value.get<bool>());
+  } else if (value.is_number_integer()) {
+    table.insert(key, value.get<std::int64_t>());
+  } else if (value.is_number_float()) {
+    table.insert(key, value.get<double>());
+  } else if (value.is_string()) {
+    table.insert(key, value.get<std::string>());
+  } else if (value.is_array()) {
+    toml::array array;
+    for (const auto& element : value) add_to_array(array, element);
+    table.insert(key, std::move(array));
+  } else if (value.is_object()) {
+    toml::table inner;
+    for (const auto& item : value.items()) add_to_table(inner, item.key(), item.value());
+    table.insert(key, std::move(inner));
+  } else {
+    throw std::invalid_argument(std::string("must not be ") + json_type_name(value) +
+                                " (leave the field out to keep the configured value)");
+  }
+}
+
+void add_to_array(toml::array& array, const nlohmann::json& value) {
+  if (value.is_number_unsigned() &&
+      value.get<std::uint64_t>() > static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max()))
+    throw std::invalid_argument("is too large a number");
+  if (value.is_boolean()) {
+    array.push_back(value.get<bool>());
+  } else if (value.is_number_integer()) {
+    array.push_back(value.get<std::int64_t>());
+  } else if (value.is_number_float()) {
+    array.push_back(value.get<double>());
+  } else if (value.is_string()) {
+    array.push_back(value.get<std::string>());
+  } else if (value.is_array()) {
+    toml::array inner;
+    for (const auto& element : value) add_to_array(inner, element);
+    array.push_back(std::move(inner));
+  } else if (value.is_object()) {
+    toml::table inner;
+    for (const auto& item : value.items()) add_to_table(inner, item.key(), item.value());
+    array.push_back(std::move(inner));
+  } else {
+    throw std::invalid_argument("must not hold null");
+  }
+}
+
+}  // namespace
+
+ScanConfig apply_plan(const Config& config, const protocol::PlanRequest& plan) {
+  const std::string source = k_plan_source;
+  toml::table table;
+  for (const auto& [key, value] : plan.fields.items()) {
+    try {
+      add_to_table(table, key, value);
+    } catch (const std::invalid_argument& e) {
+      throw ConfigError(source, plan.line_of(key), "scan." + key, e.what());
+    }
+  }
+  Config applied = config;
+  Table t(source, &table, "scan", 1, &plan.field_lines);
+  read_scan(t, applied, true);
+  return applied.scan;
 }
 
 Config load_config(const std::filesystem::path& file) {

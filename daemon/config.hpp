@@ -13,13 +13,18 @@
 
 #include "drivers/device.hpp"
 #include "drivers/envelope.hpp"
+#include "protocol/plan_validation.hpp"
 
 namespace lamina::daemon {
 
 /// A config error: "<file>:<line>: <table.key>: <what is wrong>".
 class ConfigError : public std::runtime_error {
 public:
-  ConfigError(std::string file, std::size_t line, std::string option, std::string problem);
+  ConfigError(std::string file, std::size_t line, std::string option, std::string problem,
+              bool beyond_machine = false);
+  /// The value is well-formed but this machine cannot do it (outside the
+  /// envelope, above the clearance height): the API answers 422, not 400.
+  bool beyond_machine() const noexcept { return beyond_machine_; }
   const std::string& file() const noexcept { return file_; }
   std::size_t line() const noexcept { return line_; }      ///< 0 when not tied to a line
   const std::string& option() const noexcept { return option_; }  ///< "table.key", or "" for syntax errors
@@ -28,9 +33,10 @@ public:
 private:
   std::string file_, option_, problem_;
   std::size_t line_;
+  bool beyond_machine_;
 };
 
-enum class DriverKind { sim, grbl, modbus, arm };
+enum class DriverKind { sim, grbl, modbus, arm, ippdme };
 enum class ModbusTransport { tcp, rtu };
 enum class ScanStrategy { contour_follow, radial, trace };
 const char* to_string(DriverKind d) noexcept;
@@ -95,6 +101,15 @@ struct ModbusConfig {
   ModbusRegisterMap registers;
 };
 
+/// [machine.ippdme]: a CMM controller that speaks I++ DME (DESIGN.md section 4.8).
+struct IppdmeConfig {
+  std::string host = "127.0.0.1";
+  std::uint16_t port = 1294;
+  std::string tool;                     ///< FindTool/ChangeTool by this name; "" keeps the active tool
+  double connect_timeout_s = 5;         ///< to connect and for each command that does not move
+  double reply_timeout_s = 5;           ///< a command's '&' and '%' (motions: plus their own time)
+};
+
 struct MachineConfig {
   drivers::MachineKind kind = drivers::MachineKind::table;
   DriverKind driver = DriverKind::sim;
@@ -105,6 +120,7 @@ struct MachineConfig {
   bool home_on_start = true;            ///< home before the first level of a scan
   SerialConfig serial;
   ModbusConfig modbus;
+  IppdmeConfig ippdme;
 };
 
 struct ProbeConfig {
@@ -128,7 +144,8 @@ struct ScanConfig {
   int max_refine_depth = 3;
   double gap_factor = 3.0;              ///< a gap longer than gap_factor * point_spacing splits a contour
   double outlier_distance = 0;          ///< mm off the line of its neighbours = spike; 0 = 1.5 * point_spacing
-  bool curvature_spacing = false;       ///< shorten steps where the contour bends
+  bool curvature_spacing = false;       ///< step along a contour by its curvature: shorter where it bends, longer where straight
+  double min_feature = 6.0;             ///< mm: every section piece at least this wide in the region is found on its level
 };
 
 struct SimConfig {
@@ -160,5 +177,15 @@ Config parse_config(std::string_view text, const std::filesystem::path& source);
 
 /// Reads and parses a file; also checks that a [sim] object mesh file exists.
 Config load_config(const std::filesystem::path& file);
+
+/// What a ConfigError from apply_plan names as its file.
+inline constexpr const char* k_plan_source = "request body";
+
+/// The [scan] settings of a plan posted to the API: `config`'s [scan] with
+/// the fields `plan` names read by the same code as the config file's [scan]
+/// table, so the same limits hold and the errors read the same, with the
+/// body's line: "request body:2: scan.levels: must be in [2, 100000] (got 1)".
+/// A field the plan leaves out keeps its configured value. Throws ConfigError.
+ScanConfig apply_plan(const Config& config, const protocol::PlanRequest& plan);
 
 }  // namespace lamina::daemon

@@ -3,7 +3,9 @@
 #include <spdlog/logger.h>
 
 #include "drivers/arm_device.hpp"
+#include "drivers/envelope_guard.hpp"
 #include "drivers/grbl_device.hpp"
+#include "drivers/ippdme_device.hpp"
 #include "drivers/modbus_device.hpp"
 #include "sim/fault_spec.hpp"
 #include "sim/machine.hpp"
@@ -47,9 +49,7 @@ std::shared_ptr<drivers::Device> make_sim(const Config& config, boost::asio::any
   return sim::SimDevice::create(executor, std::make_unique<sim::Machine>(part, machine), options);
 }
 
-}  // namespace
-
-std::shared_ptr<drivers::Device> make_device(const Config& config, boost::asio::any_io_executor executor,
+std::shared_ptr<drivers::Device> make_driver(const Config& config, boost::asio::any_io_executor executor,
                                              std::shared_ptr<spdlog::logger> log) {
   switch (config.machine.driver) {
     case DriverKind::sim:
@@ -99,6 +99,25 @@ std::shared_ptr<drivers::Device> make_device(const Config& config, boost::asio::
       options.map.feed_scale = r.feed_counts_per_mm_per_min;
       return std::make_shared<drivers::ModbusDevice>(executor, options, log);
     }
+    case DriverKind::ippdme: {
+      drivers::IppdmeOptions options;
+      const auto& d = config.machine.ippdme;
+      options.host = d.host;
+      options.port = d.port;
+      options.tool = d.tool;
+      options.envelope = config.machine.envelope;
+      options.stylus_radius_mm = config.probe.stylus_radius;
+      options.approach_mm = config.probe.approach;
+      options.search_mm = config.probe.search;
+      options.retract_mm = config.probe.retract;
+      options.touch_feed_mm_per_min = config.probe.touch_feed_mm_per_min;
+      options.travel_feed_mm_per_min = config.machine.travel_feed_mm_per_min;
+      const auto ms = [](double s) { return std::chrono::milliseconds(static_cast<long>(s * 1000)); };
+      options.connect_timeout = ms(d.connect_timeout_s);
+      options.reply_timeout = ms(d.reply_timeout_s);
+      options.motion_margin = ms(config.machine.timeout_s);
+      return std::make_shared<drivers::IppdmeDevice>(executor, options, log);
+    }
     case DriverKind::arm: {
       drivers::ArmOptions options;
       options.port = config.machine.serial.device;
@@ -111,6 +130,37 @@ std::shared_ptr<drivers::Device> make_device(const Config& config, boost::asio::
     }
   }
   throw DeviceSetupError("unknown machine.driver");
+}
+
+}  // namespace
+
+protocol::DeviceSummary device_summary(const Config& config, const drivers::DeviceInfo& info) {
+  protocol::DeviceSummary device;
+  device.kind = config.machine.kind == drivers::MachineKind::arm ? "arm" : "table";
+  device.driver = to_string(config.machine.driver);
+  switch (config.machine.driver) {
+    case DriverKind::sim: device.endpoint = "in-process"; break;
+    case DriverKind::grbl:
+    case DriverKind::arm: device.endpoint = config.machine.serial.device; break;
+    case DriverKind::modbus:
+      device.endpoint = config.machine.modbus.transport == ModbusTransport::tcp
+                            ? "tcp:" + config.machine.modbus.host + ":" + std::to_string(config.machine.modbus.port)
+                            : "rtu:" + config.machine.serial.device;
+      break;
+    case DriverKind::ippdme:
+      device.endpoint = "tcp:" + config.machine.ippdme.host + ":" + std::to_string(config.machine.ippdme.port);
+      break;
+  }
+  device.name = info.name;
+  return device;
+}
+
+std::shared_ptr<drivers::Device> make_device(const Config& config, boost::asio::any_io_executor executor,
+                                             std::shared_ptr<spdlog::logger> log) {
+  // Every driver behind the envelope guard: no move or probe outside the
+  // envelope reaches a driver, whatever its own checks.
+  return std::make_shared<drivers::EnvelopeGuard>(make_driver(config, executor, std::move(log)),
+                                                  config.machine.envelope);
 }
 
 }  // namespace lamina::daemon

@@ -83,10 +83,13 @@ protocol::StatusSnapshot FinishedScan::status(protocol::StatusSnapshot live) con
   live.current_level_z_mm.reset();
   live.mesh_revision = mesh_revision_;
   live.fault_reason.clear();
-  if (const auto probing = report_.find("probing"); probing != report_.end() && probing->is_object())
+  live.machine_time_s = 0;
+  if (const auto probing = report_.find("probing"); probing != report_.end() && probing->is_object()) {
     if (const auto elapsed = probing->find("elapsed_s"); elapsed != probing->end() && elapsed->is_number())
-      live.extra["machine_time_s"] = *elapsed;
-  live.extra["remaining_machine_time_s"] = 0.0;
+      live.machine_time_s = elapsed->get<double>();
+    live.extra["probing"] = *probing;  // status `probing`, as the scan's own process served it
+  }
+  live.remaining_machine_time_s = 0.0;
   return live;
 }
 

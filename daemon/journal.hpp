@@ -1,11 +1,10 @@
 #pragma once
-// The scan journal (DESIGN.md section 5): an append-only file of records, each
+// The scan journal (docs/ARCHITECTURE.md; the rules: DESIGN.md section 5): an append-only file of records, each
 // framed with its length and a CRC-32, so that after a crash (kill -9, power
 // loss) the scan resumes with no accepted hit lost.
 //
 //   file   := magic record*                     magic = "LAMJRNL1"
 //   record := length:u32  crc:u32  type:u8  payload[length - 1]
-//             type = 1 + the Record alternative's index (9: Probing)
 //             crc = crc32(length bytes, type, payload); integers little-endian,
 //             doubles as IEEE-754 bits, strings as u32 size + bytes.
 //
@@ -40,6 +39,7 @@
 
 #include <spdlog/logger.h>
 
+#include "daemon/probing_stats.hpp"
 #include "drivers/device.hpp"
 #include "drivers/result.hpp"
 
@@ -98,14 +98,11 @@ struct ScanEnd {
   friend bool operator==(const ScanEnd&, const ScanEnd&) = default;
 };
 
-/// The scan's probing figures so far, across every process that worked on
-/// it: written before each LevelEnd, so that a resumed scan's report adds
-/// its own to them (the probing of a level a kill interrupted is lost with
-/// the level, and counted again when it is re-probed).
+/// The scan's probing totals so far (all its processes): at each level end,
+/// a fault and a shutdown, so a resumed scan's report adds up. The newest
+/// one counts; what a process spent after it and before a kill -9 is lost.
 struct Probing {
-  std::uint64_t probe_moves = 0;
-  std::uint64_t touches = 0;
-  double elapsed_s = 0;         ///< machine time, s
+  ProbingStats stats;
   friend bool operator==(const Probing&, const Probing&) = default;
 };
 

@@ -25,6 +25,8 @@
 #include <nlohmann/json.hpp>
 
 #include "protocol/event_hub.hpp"
+#include "protocol/level.hpp"
+#include "protocol/plan.hpp"
 #include "protocol/scan_service.hpp"
 #include "reconstruct/contour_set.hpp"
 #include "reconstruct/mesh.hpp"
@@ -38,19 +40,22 @@ public:
   explicit ScanRecord(std::shared_ptr<protocol::EventHub> hub);
 
   // ---- written by the scan session
-  /// A new scan: clears levels, mesh and warnings (the revision keeps growing).
-  void begin_scan(const std::string& scan_id, int levels_planned);
   /// Revisions go on from `revision` (the last scan's, served after a
   /// restart), so that no ETag of that scan matches one of the next.
   void continue_revisions(std::uint64_t revision);
+  /// A new scan with `plan` in force: clears levels, mesh and warnings (the
+  /// revision keeps growing; the device stays as it was).
+  void begin_scan(const std::string& scan_id, int levels_planned, const protocol::ScanPlan& plan);
   void set_state(protocol::ScanState state, const std::string& reason = {});
   void set_levels_planned(int levels_planned);
   void level_started(double z);
   /// The scan's accepted hits: its finished levels' and the current level's.
   void set_hits(std::uint64_t count);
-  /// A level went into the skin: snapshot its contours, the skin's mesh and
-  /// report; publish level_done, slab and mesh events.
-  void level_done(const reconstruct::RawLevel& level, const reconstruct::Skin& skin, bool refined);
+  /// A level went into the skin with `hits` accepted hits of its own:
+  /// snapshot its contours, the skin's mesh and report; publish level_done,
+  /// slab and mesh events.
+  void level_done(const reconstruct::RawLevel& level, const reconstruct::Skin& skin, bool refined,
+                  std::uint64_t hits);
   /// The skin was finished (capped): a last mesh revision.
   void skin_finished(const reconstruct::Skin& skin);
   void refine(double lower_z, double upper_z, double z, const std::string& reason);
@@ -60,19 +65,22 @@ public:
   /// refused_levels, so a mesh without it never passes for a whole one.
   void level_refused(double z, const std::string& reason);
   void set_device(const std::string& device_state);
+  /// Which machine the daemon drives (status `device`).
+  void set_device_summary(const protocol::DeviceSummary& device);
   /// Where the stylus is (status `device_position`), told on every move and probe.
   void set_stylus(const std::array<double, 3>& position);
-  void set_machine_time(double elapsed_s, std::optional<double> remaining_s);
-  /// One measuring probe move (a table) or one take-point press (an arm).
-  void count_probe(bool touched);
-  /// A resumed scan: the probe moves and touches counted before the restart
-  /// (its journal's last Probing record), which this process's add to.
-  void carry_probing(std::uint64_t probe_moves, std::uint64_t touches);
-  struct ProbeCounts {
-    std::uint64_t probe_moves = 0, touches = 0;
-  };
-  /// The scan's probe moves and touches so far.
-  ProbeCounts probe_counts() const;
+  /// The scan's probing figures (report.json and status `probing`, DESIGN.md
+  /// section 4.10), its machine time so far and the estimate of what is left.
+  void set_probing(nlohmann::json probing, double elapsed_s, std::optional<double> remaining_s);
+  /// A move the machine refused: kept (the first few) for the report.
+  void refusal(double z, const std::string& message);
+  /// How a level was searched (report.json levels[].search).
+  void level_search(double z, nlohmann::json search);
+  /// Adds `fields` to a level's search entry (the machine time at its end
+  /// and the estimate of what was still to go then).
+  void annotate_level(double z, const nlohmann::json& fields);
+  /// The fence survey's outcome (report.json `survey`).
+  void set_survey(nlohmann::json survey);
 
   // ---- read by the service (any thread)
   protocol::StatusSnapshot status() const;
@@ -100,10 +108,11 @@ private:
   struct LevelEntry {
     double z = 0;
     bool refined = false;
+    std::uint64_t hits = 0;
     std::shared_ptr<const reconstruct::LevelVertices> vertices;  ///< the skin's cleaned, oriented contours
     std::vector<ContourNode> contours;                           ///< one per contour of `vertices`
   };
-  nlohmann::json level_json_locked(std::size_t index) const;
+  protocol::LevelPayload level_payload_locked(std::size_t index) const;
   /// What a new revision publishes, taken from the skin outside the lock:
   /// after a level, only the reports that level changed (copying the whole
   /// report per level grew with the skin); after finish, all of them.
@@ -124,10 +133,10 @@ private:
   std::shared_ptr<protocol::EventHub> hub_;
   mutable std::mutex mutex_;
   protocol::StatusSnapshot status_;
-  double machine_time_s_ = 0;
-  std::uint64_t probe_moves_ = 0, touches_ = 0;  ///< the scan's, before a restart included
-  std::optional<double> remaining_machine_time_s_;
-  std::optional<std::array<double, 3>> device_position_;
+  nlohmann::json probing_ = nlohmann::json::object();  ///< the session's figures, all processes of the scan
+  nlohmann::json refusals_ = nlohmann::json::array();  ///< {z, message}, the first k_refusals_kept
+  std::map<double, nlohmann::json> searches_;          ///< per level z: how it was searched
+  nlohmann::json survey_;                              ///< null until the survey ran
   std::map<double, LevelEntry> levels_;  ///< by z
   std::map<double, reconstruct::LevelReport> level_reports_;  ///< the skin's, by z
   std::map<double, reconstruct::SlabReport> slab_reports_;    ///< the skin's, by lower z

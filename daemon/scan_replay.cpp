@@ -9,6 +9,8 @@
 
 #include <spdlog/logger.h>
 
+#include "daemon/plane_geometry.hpp"
+#include "daemon/scan_parts.hpp"
 #include "daemon/scan_settings.hpp"
 
 namespace lamina::daemon {
@@ -39,7 +41,7 @@ std::optional<std::string> ScanSession::resume_claimed() {
     if (std::holds_alternative<journal::ScanEnd>(records.back())) return std::nullopt;  // newest scan is finished
 
     // The scan goes on with the settings it began with.
-    Config settings = config_;
+    Config settings = configured_;
     try {
       const auto restore = restore_scan_settings(std::get<journal::ScanStart>(records.front()).plan, settings);
       if (!restore.resumable) {
@@ -58,7 +60,7 @@ std::optional<std::string> ScanSession::resume_claimed() {
       if (parts_.log)
         parts_.log->warn("scan {}: cannot read its journaled settings ({}): resuming with the config's",
                          dir->filename().string(), e.what());
-      settings = config_;
+      settings = configured_;
     }
     adopt_settings(settings);
 
@@ -69,13 +71,14 @@ std::optional<std::string> ScanSession::resume_claimed() {
       return std::nullopt;
     }
     auto run = std::make_unique<Run>();
+    run->map = make_search_map(config_);
     run->id = dir->filename().string();
     run->dir = *dir;
     run->journal = std::move(journal).value();
     const auto& start = std::get<journal::ScanStart>(replay.records.front());
     run->planned = start.levels;
     run->frame = make_plane_frame(config_.scan.normal).value_or(PlaneFrame{});
-    parts_.record->begin_scan(run->id, static_cast<int>(run->planned.size()));
+    parts_.record->begin_scan(run->id, static_cast<int>(run->planned.size()), to_plan(config_.scan));
 
     // Completed levels go back into the skin in the order they were
     // finished, which is the order the uninterrupted scan used.
@@ -86,8 +89,9 @@ std::optional<std::string> ScanSession::resume_claimed() {
     std::uint32_t unfinished = k_none;  // id of a level started but not ended
     for (const auto& record : replay.records) {
       if (const auto* r = std::get_if<journal::Probing>(&record)) {
-        run->machine_time_before_s = r->elapsed_s;
-        parts_.record->carry_probing(r->probe_moves, r->touches);
+        // The newest totals count: the scan's machine time and probing so far.
+        run->probing = r->stats;
+        run->elapsed_before_s = r->stats.elapsed_s;
       } else if (const auto* r = std::get_if<journal::Refinement>(&record)) {
         refinements[r->level] = {static_cast<int>(r->depth), true};
         run->next_refined_id = std::max<std::uint32_t>(run->next_refined_id,
@@ -110,8 +114,12 @@ std::optional<std::string> ScanSession::resume_claimed() {
         if (auto raw = parts_.assembler(z, level->second.hits, error)) {
           if (auto added = run->skin.add_level(*raw)) {
             replayed_hits += level->second.hits.size();
-            run->done[z] = done_level(level->second.hits);
-            parts_.record->level_done(*raw, run->skin, level->second.refined);
+            DoneLevel done{level_prediction(level->second.hits, z, config_), level->second.hits.size(),
+                           level->second.refined, 0, 0, 0};
+            for (const auto& c : done.prediction.contours) done.contour_mm += plane::perimeter(c.points);
+            run->done[z] = std::move(done);
+            parts_.record->set_hits(replayed_hits);
+            parts_.record->level_done(*raw, run->skin, level->second.refined, level->second.hits.size());
           } else {
             parts_.record->level_refused(z, "refused by the skin: " + added.error->message);
             run->refused.insert(z);

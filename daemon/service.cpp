@@ -41,7 +41,7 @@ protocol::Result<nlohmann::json> DaemonService::report() const {
   if (auto scan = restored()) return scan->report();
   return record_->report();
 }
-protocol::Result<std::string> DaemonService::start_scan(const std::optional<nlohmann::json>& plan) {
+protocol::Result<std::string> DaemonService::start_scan(const std::optional<protocol::PlanRequest>& plan) {
   return control_->start(plan);
 }
 protocol::Result<void> DaemonService::pause() { return control_->pause(); }

@@ -1,8 +1,9 @@
 #pragma once
 // A Device decorator that refuses any move or probe whose target lies outside
 // the work envelope before the wrapped driver sees it (DESIGN.md section 5:
-// never command a move outside). The daemon wraps every driver in one, so
-// the rule holds even for a driver that forgets its own check.
+// never command a move outside). The daemon wraps every driver in one
+// (daemon/device_factory.cpp, make_device), so the rule holds even for a
+// driver that forgets its own check.
 
 #include <memory>
 
@@ -28,8 +29,15 @@ public:
   void clear_alarm(Handler<void> done) override;
   void start_stream(std::function<void(const ArmSample&)> on_sample, Handler<void> ended) override;
   void stop_stream() override;
+  bool can_scan_contours() const override;
+  /// outside_envelope when the scan's start lies outside; else delegated
+  /// (the inner driver bounds the scan itself).
+  void scan_contour(const ContourScanRequest& request, Handler<std::vector<ScanPoint>> done) override;
+  void machine_time(Handler<double> done) override;  ///< the wrapped device's clock
 
   const Envelope& envelope() const noexcept { return envelope_; }
+  /// The driver it guards (for what the Device interface does not reach).
+  const std::shared_ptr<Device>& inner() const noexcept { return inner_; }
 
 private:
   std::shared_ptr<Device> inner_;

@@ -3,9 +3,11 @@
 lamina_add_library(lamina_sim
   SOURCES
     arm_emulator.cpp
+    contour_trace.cpp
     emulator_link.cpp
     fault_spec.cpp
     grbl_emulator.cpp
+    ippdme_emulator.cpp
     machine.cpp
     modbus_emulator.cpp
     option_values.cpp
@@ -25,5 +27,5 @@ lamina_add_library(lamina_sim
 
 lamina_add_executable(lamina-sim
   SOURCES main.cpp
-  DEPS lamina_sim
+  DEPS lamina_sim Boost::program_options
 )

@@ -15,6 +15,7 @@
 #include <tuple>
 #include <vector>
 
+#include <boost/program_options.hpp>
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
@@ -22,6 +23,7 @@
 #include "sim/arm_emulator.hpp"
 #include "sim/fault_spec.hpp"
 #include "sim/grbl_emulator.hpp"
+#include "sim/ippdme_emulator.hpp"
 #include "sim/machine.hpp"
 #include "sim/modbus_emulator.hpp"
 #include "sim/part.hpp"
@@ -32,22 +34,25 @@ namespace {
 
 constexpr const char* k_usage =
     "usage: lamina-sim --object MESH [--scale S] [--place X,Y,Z]\n"
-    "                  --protocol grbl|modbus-tcp|modbus-rtu|arm (--pty LINK | --listen HOST:PORT)\n"
+    "                  --protocol grbl|modbus-tcp|modbus-rtu|arm|ippdme (--pty LINK | --listen HOST:PORT)\n"
     "                  [--stylus-radius R] [--noise SIGMA] [--seed N] [--fault SPEC]\n"
     "                  [--time-scale K] [--trace-levels FROM:TO:STEP] [--allow-open] [--shaft-check]\n"
-    "                  [--envelope X0,Y0,Z0,X1,Y1,Z1] [--log-level LEVEL]\n"
+    "                  [--envelope X0,Y0,Z0,X1,Y1,Z1] [--dme-version V] [--dme-quirks LIST]\n"
+    "                  [--log-level LEVEL]\n"
     "\n"
     "Emulates a machine probing the part MESH (an OFF/PLY/STL/OBJ file, or a primitive:\n"
     "sphere:R, box:X,Y,Z, cylinder:R,H, torus:R,r, double-torus:R,r; mm).\n"
     "Prints one line \"lamina-sim: serving PROTOCOL on ENDPOINT\" on stdout when ready,\n"
-    "then serves until SIGINT or SIGTERM, and then prints \"lamina-sim: machine time T s\".\n"
+    "then serves until SIGINT or SIGTERM, and then prints \"lamina-sim: machine time T s, N refused moves\".\n"
     "\n"
     "  --object MESH          the part (required)\n"
     "  --scale S              scale the part by S (default 1)\n"
     "  --place X,Y,Z          put the part's bounding-box bottom centre here, mm (default 150,150,0)\n"
-    "  --protocol P           grbl (GRBL 1.1), modbus-tcp, modbus-rtu, arm (DESIGN.md 4.4-4.6)\n"
+    "  --protocol P           grbl (GRBL 1.1), modbus-tcp, modbus-rtu, arm (DESIGN.md 4.4-4.6),\n"
+    "                         ippdme (an I++ DME server, a CMM controller; DESIGN.md 4.8)\n"
     "  --pty LINK             serve on a pseudo-terminal; LINK becomes a symlink to it\n"
-    "  --listen HOST:PORT     serve on TCP (grbl, arm, modbus-tcp; default port 1502 for modbus-tcp)\n"
+    "  --listen HOST:PORT     serve on TCP (grbl, arm, modbus-tcp, ippdme; default port 1502 for\n"
+    "                         modbus-tcp, 1294 for ippdme)\n"
     "  --stylus-radius R      stylus ball radius, mm (default 1)\n"
     "  --noise SIGMA          Gaussian noise on each touch, mm one sigma (default 0)\n"
     "  --seed N               seeds noise, faults and the arm operator (default 1)\n"
@@ -57,6 +62,12 @@ constexpr const char* k_usage =
     "  --allow-open           accept a mesh that does not bound a volume\n"
     "  --shaft-check          refuse moves that drive the vertical stylus shaft into the part\n"
     "  --envelope ...         machine travel, mm (default 0,0,0,300,300,200)\n"
+    "  --dme-version V        ippdme: what GetDMEVersion answers (default 1.4.3); 1.4 or 1.3: error\n"
+    "                         0501 (no GetDMEVersion) and the 1.4 form of ScanInPlaneEndIsSphere\n"
+    "  --dme-quirks LIST      ippdme: behave as other servers do, any of lf (LF line ends),\n"
+    "                         reordered (a point's items in another order), unquoted (error\n"
+    "                         strings), events (E0000 position reports while moving), slow-ack\n"
+    "                         ('&' 20 ms late, a command before it is error 0008)\n"
     "  --log-level LEVEL      trace|debug|info|warn|error|off, on stderr (default info)\n"
     "  --help                 show this text\n"
     "  --version              show the version\n"
@@ -71,7 +82,7 @@ struct UsageError : std::runtime_error {
 };
 
 struct CommandLine {
-  std::string object, protocol, pty, listen, fault_text, log_level = "info";
+  std::string object, protocol, pty, listen, fault_text, log_level = "info", dme_version = "1.4.3", dme_quirks;
   double scale = 1, stylus_radius = 1, noise = 0, time_scale = 1;
   lamina::sim::Vec3 place{150, 150, 0};
   std::uint64_t seed = 1;
@@ -81,58 +92,90 @@ struct CommandLine {
 };
 
 CommandLine parse(int argc, char** argv) {
+  namespace po = boost::program_options;
   CommandLine c;
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) throw UsageError(arg + " needs a value");
-      return argv[++i];
-    };
-    if (arg == "--object") c.object = value();
-    else if (arg == "--scale") {
-      c.scale = lamina::sim::option_number(arg, value());
-      if (!(c.scale > 0)) throw UsageError("--scale must be positive");
-    } else if (arg == "--place") {
-      const auto v = lamina::sim::option_numbers(arg, value(), ',', 3);
-      c.place = {v[0], v[1], v[2]};
-    } else if (arg == "--protocol") {
-      c.protocol = value();
-      if (c.protocol != "grbl" && c.protocol != "modbus-tcp" && c.protocol != "modbus-rtu" && c.protocol != "arm")
-        throw UsageError("--protocol: '" + c.protocol + "' is not one of grbl, modbus-tcp, modbus-rtu, arm");
-    } else if (arg == "--pty") c.pty = value();
-    else if (arg == "--listen") c.listen = value();
-    else if (arg == "--stylus-radius") {
-      c.stylus_radius = lamina::sim::option_number(arg, value());
-      if (!(c.stylus_radius > 0)) throw UsageError("--stylus-radius must be positive");
-    } else if (arg == "--noise") {
-      c.noise = lamina::sim::option_number(arg, value());
-      if (c.noise < 0) throw UsageError("--noise must not be negative");
-    } else if (arg == "--seed") {
-      const double s = lamina::sim::option_number(arg, value());
-      if (s < 0 || s != std::floor(s)) throw UsageError("--seed must be a non-negative integer");
-      c.seed = static_cast<std::uint64_t>(s);
-    } else if (arg == "--fault") c.fault_text = value();
-    else if (arg == "--time-scale") {
-      c.time_scale = lamina::sim::option_number(arg, value());
-      if (!(c.time_scale > 0)) throw UsageError("--time-scale must be positive");
-    } else if (arg == "--trace-levels") {
-      auto v = lamina::sim::option_numbers(arg, value(), ':', 3);
-      if (!(v[2] > 0) || v[1] < v[0]) throw UsageError("--trace-levels: need FROM <= TO and STEP > 0");
-      c.trace_levels = v;
-    } else if (arg == "--envelope") {
-      c.envelope = lamina::sim::option_numbers(arg, value(), ',', 6);
-      if (!(c.envelope[0] < c.envelope[3] && c.envelope[1] < c.envelope[4] && c.envelope[2] < c.envelope[5]))
-        throw UsageError("--envelope: each minimum must be below its maximum");
-    } else if (arg == "--allow-open") c.allow_open = true;
-    else if (arg == "--shaft-check") c.shaft_check = true;
-    else if (arg == "--log-level") c.log_level = value();
-    else throw UsageError("unknown option '" + arg + "' (try --help)");
+  // Values are read as text and checked below, so each error names the
+  // option and says what it needs.
+  std::string scale, place, stylus_radius, noise, seed, time_scale, trace_levels, envelope;
+  po::options_description options;
+  options.add_options()                                  //
+      ("object", po::value(&c.object))                  //
+      ("scale", po::value(&scale))                      //
+      ("place", po::value(&place))                      //
+      ("protocol", po::value(&c.protocol))              //
+      ("pty", po::value(&c.pty))                        //
+      ("listen", po::value(&c.listen))                  //
+      ("stylus-radius", po::value(&stylus_radius))      //
+      ("noise", po::value(&noise))                      //
+      ("seed", po::value(&seed))                        //
+      ("fault", po::value(&c.fault_text))               //
+      ("time-scale", po::value(&time_scale))            //
+      ("trace-levels", po::value(&trace_levels))        //
+      ("envelope", po::value(&envelope))                //
+      ("allow-open", po::bool_switch(&c.allow_open))    //
+      ("shaft-check", po::bool_switch(&c.shaft_check))  //
+      ("log-level", po::value(&c.log_level))            //
+      ("dme-version", po::value(&c.dme_version))        //
+      ("dme-quirks", po::value(&c.dme_quirks));
+  po::variables_map values;
+  try {
+    // Whole option names only, as the other command lines: --obj is no --object.
+    const int style = po::command_line_style::default_style & ~po::command_line_style::allow_guessing;
+    po::store(po::command_line_parser(argc, argv).options(options).style(style).run(), values);
+    po::notify(values);
+  } catch (const po::error& e) {
+    throw UsageError(std::string(e.what()) + " (try --help)");
   }
+  const auto given = [&](const char* name) { return values.count(name) > 0; };
+  if (given("scale")) {
+    c.scale = lamina::sim::option_number("--scale", scale);
+    if (!(c.scale > 0)) throw UsageError("--scale must be positive");
+  }
+  if (given("place")) {
+    const auto v = lamina::sim::option_numbers("--place", place, ',', 3);
+    c.place = {v[0], v[1], v[2]};
+  }
+  if (given("protocol") && c.protocol != "grbl" && c.protocol != "modbus-tcp" && c.protocol != "modbus-rtu" &&
+      c.protocol != "arm" && c.protocol != "ippdme")
+    throw UsageError("--protocol: '" + c.protocol + "' is not one of grbl, modbus-tcp, modbus-rtu, arm, ippdme");
+  if (given("stylus-radius")) {
+    c.stylus_radius = lamina::sim::option_number("--stylus-radius", stylus_radius);
+    if (!(c.stylus_radius > 0)) throw UsageError("--stylus-radius must be positive");
+  }
+  if (given("noise")) {
+    c.noise = lamina::sim::option_number("--noise", noise);
+    if (c.noise < 0) throw UsageError("--noise must not be negative");
+  }
+  if (given("seed")) {
+    const double s = lamina::sim::option_number("--seed", seed);
+    if (s < 0 || s != std::floor(s)) throw UsageError("--seed must be a non-negative integer");
+    c.seed = static_cast<std::uint64_t>(s);
+  }
+  if (given("time-scale")) {
+    c.time_scale = lamina::sim::option_number("--time-scale", time_scale);
+    if (!(c.time_scale > 0)) throw UsageError("--time-scale must be positive");
+  }
+  if (given("trace-levels")) {
+    auto v = lamina::sim::option_numbers("--trace-levels", trace_levels, ':', 3);
+    if (!(v[2] > 0) || v[1] < v[0]) throw UsageError("--trace-levels: need FROM <= TO and STEP > 0");
+    c.trace_levels = v;
+  }
+  if (given("envelope")) {
+    c.envelope = lamina::sim::option_numbers("--envelope", envelope, ',', 6);
+    if (!(c.envelope[0] < c.envelope[3] && c.envelope[1] < c.envelope[4] && c.envelope[2] < c.envelope[5]))
+      throw UsageError("--envelope: each minimum must be below its maximum");
+  }
+  if (given("dme-version") &&
+      (c.dme_version.empty() || c.dme_version.find_first_not_of("0123456789.") != std::string::npos))
+    throw UsageError("--dme-version: '" + c.dme_version + "' is not a version like 1.4.3");
   if (c.object.empty()) throw UsageError("--object is required (try --help)");
   if (c.protocol.empty()) throw UsageError("--protocol is required (try --help)");
   if (c.pty.empty() == c.listen.empty()) throw UsageError("give exactly one of --pty LINK or --listen HOST:PORT");
   if (c.protocol == "modbus-rtu" && c.pty.empty()) throw UsageError("--protocol modbus-rtu needs --pty LINK");
   if (c.protocol == "modbus-tcp" && !c.pty.empty()) throw UsageError("--protocol modbus-tcp needs --listen HOST:PORT");
+  if (c.protocol == "ippdme" && !c.pty.empty()) throw UsageError("--protocol ippdme needs --listen HOST:PORT (TCP)");
+  if (c.protocol != "ippdme" && (c.dme_version != "1.4.3" || !c.dme_quirks.empty()))
+    throw UsageError("--dme-version and --dme-quirks are for --protocol ippdme");
   if (c.protocol == "arm" && !c.trace_levels) throw UsageError("--protocol arm needs --trace-levels FROM:TO:STEP");
   return c;
 }
@@ -172,6 +215,7 @@ int main(int argc, char** argv) {
     c = parse(argc, argv);
     faults = parse_fault_spec(c.fault_text);
     (void)parse_part_spec(c.object);
+    (void)parse_ippdme_quirks(c.dme_quirks);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "lamina-sim: %s\n", e.what());
     return 2;
@@ -231,6 +275,16 @@ int main(int argc, char** argv) {
       o.seed = c.seed;
       o.on_ready = [&](const std::string& endpoint) { announce("arm", endpoint); };
       result = run_arm_emulator(machine, o, log, g_stop);
+    } else if (c.protocol == "ippdme") {
+      IppdmeEmulatorOptions o;
+      std::tie(o.host, o.port) = split_listen(c.listen, 1294);
+      o.faults = faults;
+      o.time_scale = c.time_scale;
+      o.seed = c.seed;
+      o.version = c.dme_version;
+      o.quirks = parse_ippdme_quirks(c.dme_quirks);
+      o.on_ready = [&](const std::string& endpoint) { announce("ippdme", endpoint); };
+      result = run_ippdme_emulator(machine, o, log, g_stop);
     } else {
       ModbusEmulatorOptions o;
       o.transport = c.protocol == "modbus-tcp" ? ModbusTransport::tcp : ModbusTransport::rtu;
@@ -247,7 +301,8 @@ int main(int argc, char** argv) {
     return 2;
   }
   // What the run cost the machine, for whoever timed it (tests/scenarios/e2e_scan.sh).
-  std::printf("lamina-sim: machine time %.3f s\n", machine.machine_time_s());
+  std::printf("lamina-sim: machine time %.3f s, %llu refused moves\n", machine.machine_time_s(),
+              static_cast<unsigned long long>(machine.refused_moves()));
   std::fflush(stdout);
   if (!result) {
     std::fprintf(stderr, "lamina-sim: %s\n", result.error().message.c_str());

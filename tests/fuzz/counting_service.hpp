@@ -28,7 +28,7 @@ class CountingService : public ScanService {
     return nlohmann::json{{"z", 1.0}};
   }
   Result<nlohmann::json> report() const override { return nlohmann::json::object(); }
-  Result<std::string> start_scan(const std::optional<nlohmann::json>&) override { return (++actions, std::string("s")); }
+  Result<std::string> start_scan(const std::optional<PlanRequest>&) override { return (++actions, std::string("s")); }
   Result<void> pause() override { return (++actions, Result<void>{}); }
   Result<void> resume() override { return (++actions, Result<void>{}); }
   Result<void> abort() override { return (++actions, Result<void>{}); }

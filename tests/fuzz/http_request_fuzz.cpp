@@ -1,7 +1,7 @@
 // Fuzzes request parsing, routing, authorization and body validation, no
 // sockets: the bytes go through the server's request parser (with its
 // default limits) and, when they form a request, through route(); they are also fed
-// as the JSON body of POST /api/v1/scan to reach validate_plan() directly.
+// as the JSON body of POST /api/v1/scan to reach parse_plan_request() directly.
 // Invariants: route() never throws, always answers a known status with a body,
 // and never lets a viewer or an unknown token reach a POST action.
 
