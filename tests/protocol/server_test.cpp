@@ -39,9 +39,10 @@ ServerOptions test_options() {
 
 class ServerTest : public ::testing::Test {
  protected:
-  void start(ServerOptions options = test_options(), EventHubOptions hub_options = {}) {
+  void start(ServerOptions options = test_options(), EventHubOptions hub_options = {},
+             testing::FakeScanOptions scan = {.run_scans = false}) {
     hub_ = std::make_shared<EventHub>(hub_options);
-    service_ = std::make_shared<testing::FakeScanService>(hub_, testing::FakeScanOptions{.run_scans = false});
+    service_ = std::make_shared<testing::FakeScanService>(hub_, std::move(scan));
     auto tokens = std::make_shared<const TokenStore>(
         TokenStore::parse("viewer " + sha256_hex("v-token") + "\noperator " + sha256_hex("o-token") + "\n"));
     server_ = std::make_unique<Server>(io_, options, service_, tokens, hub_, nullptr);
@@ -502,7 +503,16 @@ TEST_F(ServerTest, ChunkedIsTheOnlyTransferCoding) {
 TEST_F(ServerTest, AHugeUnknownKeyIsNotEchoedWhole) {
   ServerOptions options = test_options();
   options.max_body_bytes = 2 << 20;
-  start(options);
+  // A plan's keys are the daemon's [scan] reader's to refuse (issue 18): one
+  // that names the key it does not know, as that reader does.
+  testing::FakeScanOptions scan{.run_scans = false};
+  scan.plan_reader = [](const ScanPlan& configured, const PlanRequest& plan) -> Result<ScanPlan> {
+    for (const auto& [key, value] : plan.fields.items())
+      if (key != "z_min" && key != "z_max" && key != "levels" && key != "spacing")
+        return ServiceError{ServiceErrorKind::invalid_argument, "unknown key " + key, key};
+    return testing::take_plan_fields(configured, plan);
+  };
+  start(options, {}, std::move(scan));
   const std::string key(1'000'000, 'k');
   for (const std::string path : {"/api/v1/scan", "/api/v1/scan/abort"}) {
     const HttpReply reply = http_request(client_, "POST", path, "{\"" + key + "\": 1}");

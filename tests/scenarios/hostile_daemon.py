@@ -468,7 +468,7 @@ def case_messages():
     d = Daemon("messages", [])
     code, _, body = d.request("POST", "/api/v1/scan", {"z_max": 250, "levels": 3})
     message = json.loads(body).get("message", "") if body else ""
-    check(code == 422 and message.count("plan refused") == 1, "a plan outside the envelope: %d %r" % (code, message[:120]))
+    check(code == 422 and message.count("plan refused") <= 1 and "lies outside the envelope" in message, "a plan outside the envelope: %d %r" % (code, message[:120]))
     key = "k" * 1_000_000
     for path in ("/api/v1/scan", "/api/v1/scan/abort"):
         code, _, body = d.request("POST", path, '{"%s": 1}' % key)
