@@ -89,6 +89,11 @@ void ScanRecord::begin_scan(const std::string& scan_id, int levels_planned, cons
   survey_ = nullptr;
 }
 
+void ScanRecord::continue_revisions(std::uint64_t revision) {
+  std::lock_guard lock(mutex_);
+  status_.mesh_revision = std::max(status_.mesh_revision, revision);
+}
+
 void ScanRecord::set_state(protocol::ScanState state, const std::string& reason) {
   protocol::StateEvent event;
   {

@@ -40,6 +40,9 @@ public:
   explicit ScanRecord(std::shared_ptr<protocol::EventHub> hub);
 
   // ---- written by the scan session
+  /// Revisions go on from `revision` (the last scan's, served after a
+  /// restart), so that no ETag of that scan matches one of the next.
+  void continue_revisions(std::uint64_t revision);
   /// A new scan with `plan` in force: clears levels, mesh and warnings (the
   /// revision keeps growing; the device stays as it was).
   void begin_scan(const std::string& scan_id, int levels_planned, const protocol::ScanPlan& plan);

@@ -4,7 +4,8 @@
 // --config FILE (default: the config defaults), so the fake refuses what
 // laminad refuses, with the same errors.
 // usage: protocol-fake-server --tokens FILE [--config FILE] [--port N] [--levels N] [--level-ms MS]
-//          [--header-timeout-ms MS] [--idle-timeout-ms MS] [--max-connections N]
+//          [--header-timeout-ms MS] [--idle-timeout-ms MS] [--max-connections N] [--max-unauthenticated N]
+//          [--max-per-address N]
 //          [--max-body BYTES] [--history N] [--ws-queue N] [--mesh-triangles N]
 // Prints "listening on 127.0.0.1:PORT" once it accepts connections.
 
@@ -51,6 +52,8 @@ int main(int argc, char** argv) {
       ("header-timeout-ms", po::value(&header_ms))                                  //
       ("idle-timeout-ms", po::value(&idle_ms))                                      //
       ("max-connections", po::value(&options.max_connections))                      //
+      ("max-unauthenticated", po::value(&options.max_unauthenticated_connections))  //
+      ("max-per-address", po::value(&options.max_connections_per_address))          //
       ("max-body", po::value(&options.max_body_bytes))                              //
       ("history", po::value(&hub_options.history_events))                           //
       ("ws-queue", po::value(&options.ws_queue_events))                             //
