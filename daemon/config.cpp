@@ -68,11 +68,16 @@ template <class Range>
 std::string did_you_mean(std::string_view word, const Range& candidates) {
   std::string best;
   std::size_t best_distance = std::numeric_limits<std::size_t>::max();
+  const std::size_t limit = std::max<std::size_t>(1, std::min<std::size_t>(3, word.size() / 3));
   for (const auto& c : candidates) {
-    const std::size_t d = edit_distance(word, c);
+    // Lengths further apart than the limit cannot be within it: a huge name
+    // posted by a client costs no distance table at all.
+    const std::string_view candidate(c);
+    const std::size_t apart = word.size() > candidate.size() ? word.size() - candidate.size() : candidate.size() - word.size();
+    if (apart > limit) continue;
+    const std::size_t d = edit_distance(word, candidate);
     if (d < best_distance) best_distance = d, best = c;
   }
-  const std::size_t limit = std::max<std::size_t>(1, std::min<std::size_t>(3, word.size() / 3));
   if (best.empty() || best_distance > limit) return "";
   return " (did you mean '" + best + "'?)";
 }

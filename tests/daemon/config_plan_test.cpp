@@ -126,5 +126,21 @@ TEST(ConfigPlan, TypesAndNamesAreCheckedAsInTheFile) {
   expect_error(R"({"levels": 18446744073709551615})", "scan.levels", 1, "too large");
 }
 
+// A client's 1 MB name is refused as unknown with no suggestion: its
+// "did you mean" skips names whose length alone rules them out, instead
+// of building a table of a million rows per known name (21 s of CPU and
+// 1.7 GB for one request under ASan, found by the hostile-client scenario).
+TEST(ConfigPlan, AHugeUnknownNameIsRefusedWithoutASuggestion) {
+  const std::string name = "spacing" + std::string(1 << 20, 'x');
+  try {
+    (void)apply("{\"" + name + "\": 2}");
+    ADD_FAILURE() << "a 1 MB unknown name was accepted";
+  } catch (const ConfigError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("unknown option"), std::string::npos) << what.substr(0, 200);
+    EXPECT_EQ(what.find("did you mean"), std::string::npos) << what.substr(0, 200);
+  }
+}
+
 }  // namespace
 }  // namespace lamina::daemon
