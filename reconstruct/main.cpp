@@ -151,6 +151,11 @@ int main(int argc, char** argv) {
     po::variables_map values;
     po::store(po::command_line_parser(argc, argv).options(named).positional(files).style(style).run(), values);
     po::notify(values);
+  } catch (const po::invalid_command_line_syntax& e) {
+    // The message this tool has always given (scripts match it).
+    if (e.kind() == po::invalid_syntax::missing_parameter && e.get_option_name() == "--report")
+      return fail(k_exit_usage, "--report needs a file name (try --help)");
+    return fail(k_exit_usage, std::string(e.what()) + " (try --help)");
   } catch (const po::error& e) {
     return fail(k_exit_usage, std::string(e.what()) + " (try --help)");
   }
