@@ -173,6 +173,16 @@ void ScanSession::run_scan(Run& run) {
                    level.search_mm, 0};
     done.contour_mm = contour_length(done.prediction);
     run.done[level.z] = std::move(done);
+    // The machine time so far and the estimate of what is left go out
+    // before level_done, so a client following the events (laminactl
+    // watch) reads both with the level.
+    auto remaining = remaining_estimate(run);
+    if (!remaining) {
+      std::size_t left = 0;
+      for (const double z : run.planned) left += !run.done.count(z) && !run.refused.count(z);
+      remaining = machine_elapsed_s(run) / static_cast<double>(run.done.size()) * static_cast<double>(left);
+    }
+    publish_probing(run, remaining);
     parts_.record->level_done(*raw, run.skin, level.refined, level.hits.size());
     return true;
   };
