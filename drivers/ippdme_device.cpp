@@ -780,12 +780,29 @@ struct IppdmeDevice::Impl : std::enable_shared_from_this<Impl> {
     co_return unexpected(r);
   }
 
+  /// `p` moved into the envelope by a tenth of a micrometre on each axis
+  /// where it lies closer to a face (and the envelope is wider than that).
+  Vec3 inset(Vec3 p) const {
+    constexpr double k_margin = 1e-4;  // mm; the wire rounds to 1e-6
+    auto in = [&](double v, double lo, double hi) {
+      return hi - lo > 2 * k_margin ? std::clamp(v, lo + k_margin, hi - k_margin) : v;
+    };
+    const auto& e = options.envelope;
+    return {in(p.x, e.min.x, e.max.x), in(p.y, e.min.y, e.max.y), in(p.z, e.min.z, e.max.z)};
+  }
+
   Task<Result<ProbeOutcome>> do_probe(Vec3 target, double feed) {
     auto self = shared_from_this();
     if (auto inside = options.envelope.check(target); !inside) co_return inside.error();
     if (!(feed > 0)) co_return error(DeviceError::rejected, "a probe move needs a positive feed");
     const auto stop = stop_generation;
     if (auto k = co_await know_position(); !k) co_return k.error();
+    // The server finds PtMeas's approach point and the end of its search
+    // from the nominal point and IJK as sent, each rounded to the wire's
+    // nanometre: a probe move from (or to) a point on the envelope's face,
+    // as from home at its corner, would be refused as outside the machine
+    // (1008) by that rounding. Both ends keep a tenth of a micrometre inside.
+    target = inset(target);
     const Vec3 origin = position;
     const double total = norm(sub(target, origin));
     if (total < 1e-6) co_return ProbeOutcome{false, origin};
@@ -800,9 +817,9 @@ struct IppdmeDevice::Impl : std::enable_shared_from_this<Impl> {
     };
     for (int chunk = 0; chunk < 10000; ++chunk) {
       if (stop != stop_generation) co_return stopped();
-      const Vec3 s = position;
+      const Vec3 s = inset(position);
       const double remaining = dot(sub(target, s), u);
-      if (remaining <= 1e-4) co_return ProbeOutcome{false, s};
+      if (remaining <= 1e-4) co_return ProbeOutcome{false, position};
       const double r = effective_radius.value_or(options.stylus_radius_mm);
       // Approach + r + Search = the length to probe, so that the approach
       // point is where the stylus stands and the end of search the target.

@@ -125,7 +125,9 @@ EOF
 }
 
 # --- the link dropped mid-scan; it comes back, and a restart resumes ---
-start_sim "disconnect-commands=1500,reconnect-after=2" || exit 1
+# After 4,000 commands: the first level (the way out from home and the
+# search for the part) takes more than 1,500 since issue 16's walk.
+start_sim "disconnect-commands=4000,reconnect-after=2" || exit 1
 make_config link-dropped && expect_fault link-dropped "closed the connection"
 before=$(closed_hits "$work/state-link-dropped")
 e2e_run_daemon "$work/link-dropped.toml" "$work/out-link-dropped" 300
@@ -135,11 +137,12 @@ check_finished link-dropped "$work/out-link-dropped/mesh.ply" "$before"
 e2e_stop_sim
 
 # --- garbage mid-scan; a restart on a healthy server resumes ---
-# corrupt= damages bytes at random (seeded): a level sends about 4,000
-# corruptible bytes, so at 4e-5 about one seed in seven strikes before the
-# first level closes, which leaves nothing journaled to check (seed 5 did).
-# Seed 7 strikes mid-scan; any other seed that does is as good.
-start_sim "corrupt=0.00004" 7 || exit 1
+# corrupt= damages bytes at random (seeded): a strike before the first level
+# closes leaves nothing journaled to check. With issue 16's walk the first
+# level (the way out from home, the search for the part) sends far more
+# than the others, so 4e-5 struck there for seeds 5 and 7; at 2e-5 seeds 3
+# and 7 strike mid-scan. Any seed that does is as good.
+start_sim "corrupt=0.00002" 7 || exit 1
 make_config garbage && expect_fault garbage "garbage from the server"
 before=$(closed_hits "$work/state-garbage")
 e2e_stop_sim
@@ -151,7 +154,7 @@ check_finished garbage "$work/out-garbage/mesh.ply" "$before"
 e2e_stop_sim
 
 # --- a severity-2 error mid-scan; the operator resumes the same daemon ---
-start_sim "alarm-at=1500" || exit 1
+start_sim "alarm-at=4000" || exit 1
 make_config severity-2
 "$laminad" --config "$work/severity-2.toml" >"$work/laminad-severity-2.log" 2>&1 &
 daemon_pid=$!
