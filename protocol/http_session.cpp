@@ -63,8 +63,22 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
       }
       if (ec) return self->shutdown();
       self->context_->sessions->heard(self.get());
-      self->read_rest_of_header();
+      self->parse_first_bytes();
     });
+  }
+
+  /// What the first read brought, parsed at once: a request whose header
+  /// came whole (the operator's, typically) is authorized, and promoted out
+  /// of the strangers' budget, in this same handler. Read asynchronously,
+  /// it would wait one more turn of the loop as the oldest stranger that
+  /// has spoken: the first to be closed when a reconnecting crowd is
+  /// admitted meanwhile.
+  void parse_first_bytes() {
+    beast::error_code ec;
+    const std::size_t used = parser_->put(buffer_.data(), ec);
+    buffer_.consume(used);
+    if (ec == http::error::need_more) return read_rest_of_header();
+    on_header(ec, used);
   }
 
   void read_rest_of_header() {

@@ -56,7 +56,11 @@ if(LAMINA_TESTS)
   lamina_add_scenario(modbus_mbpoll scenarios/modbus_mbpoll.sh LABELS modbus)
   lamina_add_scenario(protocol_curl scenarios/protocol_curl.sh LABELS protocol)
   lamina_add_scenario(daemon_http scenarios/daemon_http.sh LABELS protocol)
-  lamina_add_scenario(hostile_daemon scenarios/hostile_daemon.sh LABELS protocol daemon)
+  # One test per case, so that a loaded machine runs them side by side and
+  # each keeps its own timeout (all seven took over 600 s at load 8).
+  foreach(case IN ITEMS request_kill lockout racing_starts start_after_done restart fault_abort messages)
+    lamina_add_scenario(hostile_daemon_${case} scenarios/hostile_daemon.sh LABELS protocol daemon ARGS ${case})
+  endforeach()
   lamina_add_scenario(contract_laminad scenarios/contract.sh LABELS protocol ARGS laminad)
   lamina_add_scenario(contract_fake scenarios/contract.sh LABELS protocol ARGS fake)
   lamina_add_scenario(kill_resume scenarios/kill_resume.sh LABELS daemon)
