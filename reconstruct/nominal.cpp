@@ -19,6 +19,7 @@
 #include <CGAL/Surface_mesh.h>
 
 #include "reconstruct/mesh_io.hpp"
+#include "reconstruct/orient_outward.hpp"
 
 namespace lamina::reconstruct {
 
@@ -46,18 +47,6 @@ double norm(const Point3& a) { return std::sqrt(dot(a, a)); }
 Point3 unit(const Point3& a) {
   const double n = norm(a);
   return n > 0 ? mul(1 / n, a) : Point3{0, 0, 0};
-}
-
-double signed_volume(const SurfaceMesh& mesh) {
-  double sum = 0;
-  for (const auto f : mesh.faces()) {
-    const auto h = mesh.halfedge(f);
-    const auto& a = mesh.point(mesh.source(h));
-    const auto& b = mesh.point(mesh.target(h));
-    const auto& c = mesh.point(mesh.target(mesh.next(h)));
-    sum += CGAL::scalar_product(a - CGAL::ORIGIN, CGAL::cross_product(b - CGAL::ORIGIN, c - CGAL::ORIGIN));
-  }
-  return sum / 6.0;
 }
 
 }  // namespace
@@ -160,16 +149,7 @@ Nominal::Nominal(const TriangleMesh& input, std::string source) : impl_(std::mak
   for (const auto h : surface.halfedges()) border += surface.is_border(h);
   report.closed = border == 0;
   if (report.closed) {
-    const double volume_before = signed_volume(surface);
-    auto component = surface.add_property_map<SurfaceMesh::Face_index, std::size_t>("f:component", 0).first;
-    const std::size_t components = PMP::connected_components(surface, component);
-    surface.remove_property_map(component);
-    if (components == 1) {
-      if (!PMP::is_outward_oriented(surface)) PMP::reverse_face_orientations(surface);
-    } else {
-      PMP::orient_to_bound_a_volume(surface);
-    }
-    if (std::abs(signed_volume(surface) - volume_before) > 1e-9 * std::abs(volume_before)) {
+    if (orient_outward(surface)) {
       report.reoriented = true;
       report.notes.push_back("faces flipped so that their normals point out of the material");
     }

@@ -20,6 +20,7 @@
 #include <filesystem>
 #include <limits>
 
+#include "reconstruct/orient_outward.hpp"
 #include "sim/part_spec.hpp"
 #include "sim/primitives.hpp"
 
@@ -47,19 +48,6 @@ namespace {
 
 Point to_point(Vec3 v) { return {v.x, v.y, v.z}; }
 Vec3 to_vec(const Point& p) { return {p.x(), p.y(), p.z()}; }
-
-/// Signed volume of a triangulated mesh (positive when outward oriented).
-double signed_volume(const SurfaceMesh& mesh) {
-  double sum = 0;
-  for (const auto f : mesh.faces()) {
-    const auto h = mesh.halfedge(f);
-    const Point& a = mesh.point(mesh.source(h));
-    const Point& b = mesh.point(mesh.target(h));
-    const Point& c = mesh.point(mesh.target(mesh.next(h)));
-    sum += CGAL::scalar_product(a - CGAL::ORIGIN, CGAL::cross_product(b - CGAL::ORIGIN, c - CGAL::ORIGIN));
-  }
-  return sum / 6.0;
-}
 
 std::unique_ptr<Part::Impl> build(std::vector<Point> points, std::vector<Polygon> polygons, const PartOptions& options,
                                   std::string source) {
@@ -121,19 +109,7 @@ std::unique_ptr<Part::Impl> build(std::vector<Point> points, std::vector<Polygon
     }
     if (options.logger) options.logger->warn("{} (accepted: --allow-open)", message);
   } else {
-    // One body: the extreme-vertex test is enough; several (nested) bodies
-    // need CGAL's volume nesting, which costs much more.
-    auto component = surface.add_property_map<SurfaceMesh::Face_index, std::size_t>("f:component", 0).first;
-    const std::size_t components = PMP::connected_components(surface, component);
-    surface.remove_property_map(component);
-    const double volume_before = signed_volume(surface);
-    if (components == 1) {
-      if (!PMP::is_outward_oriented(surface)) PMP::reverse_face_orientations(surface);
-    } else {
-      PMP::orient_to_bound_a_volume(surface);
-    }
-    const double volume_after = signed_volume(surface);
-    if (std::abs(volume_after - volume_before) > 1e-9 * std::abs(volume_after)) {
+    if (reconstruct::orient_outward(surface)) {
       report.reoriented = true;
       report.notes.push_back("orientation reversed so that normals point out of the material");
     }
