@@ -379,6 +379,24 @@ TEST(IppdmeDevice, ATargetOutsideTheMachineIsRefusedWith1008) {
   EXPECT_TRUE(rig.move({0, 0, 150}));
 }
 
+TEST(IppdmeDevice, AProbeFromHomeAtTheEnvelopesCornerIsNotRefused) {
+  // Home is the corner (-100, -100, 200) of both envelopes. The server finds
+  // PtMeas's approach point from the nominal point and IJK as sent, each
+  // rounded to the wire's 1e-6: from the corner, that rounding alone once put
+  // the approach point outside the machine (1008) for most directions.
+  Rig rig;
+  rig.ready();
+  for (const Vec3 target : {Vec3{-37.3, -81.7, 151.1}, Vec3{10.123457, -99.5, 120.777777}, Vec3{-99.9, 40.2, 60.3}}) {
+    auto homed = rig.home();
+    ASSERT_TRUE(homed) << homed.error().message;
+    ASSERT_EQ(*homed, (Vec3{-100, -100, 200}));
+    auto out = rig.probe(target, 3000);
+    ASSERT_TRUE(out) << "to (" << target.x << ", " << target.y << ", " << target.z << "): " << out.error().message;
+    EXPECT_FALSE(out->touched);
+    EXPECT_LT(distance(out->position, target), 1e-3);
+  }
+}
+
 // --- tools and properties ---------------------------------------------------------
 
 TEST(IppdmeDevice, ChangesToTheConfiguredToolAndSetsItsProperties) {
