@@ -884,10 +884,13 @@ PlanField field(const char* name, nlohmann::json value, std::string lines, const
   return {name, std::move(value), std::move(lines), strategy, std::move(base_lines), std::move(part)};
 }
 
-/// CGAL's handle.off, 60 mm long: a slot that the upper level closes over
-/// between 18 and 22 mm asks for a level (adaptive refinement).
-std::string handle_part() {
-  return "object = \"" + std::string(LAMINA_CGAL_MESHES) + "/handle.off\"\nscale = 60\n";
+/// CGAL's knot1.off, 75 mm across: at 4 mm levels, slabs with several
+/// critical transitions between their two levels ask for a level between
+/// (adaptive refinement; six of them at the first depth). CGAL's handle at
+/// 60 mm, used before, asks for none since the acquisition walk (issue 16)
+/// and the joins (issue 20).
+std::string refinement_part() {
+  return "object = \"" + std::string(LAMINA_CGAL_MESHES) + "/knot1.off\"\nscale = 75\n";
 }
 
 /// `text` with `lines` in its [scan] table, in place of the lines there of
@@ -956,9 +959,9 @@ INSTANTIATE_TEST_SUITE_P(
                       field("region_min", {140, 110}, "region_min = [140, 110]\n"),
                       field("region_max", {190, 160}, "region_max = [190, 160]\n"),
                       // Refinement needs a slab that asks for a level: the sphere has none.
-                      field("adaptive", true, "adaptive = true\n", "contour-follow", "", handle_part()),
+                      field("adaptive", true, "adaptive = true\n", "contour-follow", "", refinement_part()),
                       field("max_refine_depth", 0, "max_refine_depth = 0\n", "contour-follow",
-                                "adaptive = true\n", handle_part()),
+                                "adaptive = true\n", refinement_part()),
                       // A box's corners spread radial hits beyond 1.1 point spacings.
                       field("gap_factor", 1.1, "gap_factor = 1.1\n", "radial", "",
                                 "object = \"box:40,40,30\"\n"),
