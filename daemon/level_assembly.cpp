@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <limits>
 #include <numeric>
+#include <optional>
 #include <unordered_map>
 
 #include "reconstruct/geometry.hpp"
@@ -100,14 +101,105 @@ std::vector<Chain> chain_unordered(const std::vector<Point2>& points, double gap
   return chains;
 }
 
-/// Splits points in probing order at every step longer than gap.
-std::vector<Chain> chain_ordered(const std::vector<Point2>& points, double gap) {
+/// Splits points in probing order at every step longer than gap, and where
+/// a contour the walk followed has come back round to its first hit: a trace
+/// closes when its next touch would reach its first point (that touch is not
+/// kept), so a hit that steps away from there, further than the closing edge
+/// and not nearer the first hit, is the next contour's first. Without that,
+/// a contour followed next to the one before (a neighbouring branch, a hole,
+/// the far side of a slot) within the gap threshold joined it in one chain
+/// whose two bridging edges cross.
+std::vector<Chain> chain_ordered(const std::vector<Point2>& points, double gap, double spacing,
+                                 std::size_t min_points) {
   std::vector<Chain> chains;
+  double travelled = 0, farthest = 0;
   for (std::uint32_t i = 0; i < points.size(); ++i) {
-    if (chains.empty() || distance(points[chains.back().back()], points[i]) > gap) chains.emplace_back();
+    bool split = chains.empty();
+    if (!split) {
+      const Chain& c = chains.back();
+      const Point2& first = points[c.front()];
+      const Point2& last = points[c.back()];
+      const double step = distance(last, points[i]);
+      if (step > gap) {
+        split = true;
+      } else if (c.size() >= min_points && travelled > 3 * spacing && farthest > 2 * spacing) {
+        const double closing = distance(last, first);
+        split = closing <= gap && closing < step && distance(points[i], first) > closing;
+      }
+      if (!split) travelled += step;
+    }
+    if (split) chains.emplace_back(), travelled = farthest = 0;
     chains.back().push_back(i);
+    farthest = std::max(farthest, distance(points[i], points[chains.back().front()]));
   }
   return chains;
+}
+
+/// Contours the walk followed twice (a second trace begun on a wall a first
+/// one had followed, from another start): the hits of the later one that lie
+/// on the earlier one's wall (within half a spacing of its polygon, probed
+/// toward the same material as its hits there) are touches of that wall and
+/// go into its polygon at their place along it. The two traces otherwise
+/// cross each other at every other hit, and the skin refuses the level. A
+/// different wall that near (the far side of a slot, a neighbouring branch)
+/// has its material on the other side and is left alone. The later trace's
+/// hits off the wall (where it went on elsewhere) are returned as stragglers.
+std::size_t fold_retraces(std::vector<Chain>& closed, const std::vector<Point2>& p, const std::vector<Point2>& toward,
+                          double spacing, std::vector<Chain>& left) {
+  const double tolerance = 0.5 * spacing;
+  auto known = [&](std::uint32_t i) { return toward[i].x != 0 || toward[i].y != 0; };
+  // Probing order: the trace begun first keeps its place.
+  std::sort(closed.begin(), closed.end(), [](const Chain& a, const Chain& b) {
+    return *std::min_element(a.begin(), a.end()) < *std::min_element(b.begin(), b.end());
+  });
+  std::size_t folded = 0;
+  std::vector<Chain> kept;
+  for (Chain& chain : closed) {
+    bool merged = false;
+    for (Chain& earlier : kept) {
+      struct Placed {
+        std::size_t edge;
+        double t;
+        std::uint32_t hit;
+      };
+      std::vector<Placed> on_wall;
+      Chain off_wall;
+      const std::size_t n = earlier.size();
+      for (std::uint32_t i : chain) {
+        double best = tolerance;
+        std::optional<Placed> at;
+        if (known(i))
+          for (std::size_t e = 0; e < n; ++e) {
+            const Point2& a = p[earlier[e]];
+            const Point2& b = p[earlier[(e + 1) % n]];
+            const double d = distance_to_segment(p[i], a, b);
+            if (d >= best) continue;
+            const Point2 side{toward[earlier[e]].x + toward[earlier[(e + 1) % n]].x,
+                              toward[earlier[e]].y + toward[earlier[(e + 1) % n]].y};
+            if (toward[i].x * side.x + toward[i].y * side.y <= 0) continue;
+            const double dx = b.x - a.x, dy = b.y - a.y, len2 = dx * dx + dy * dy;
+            const double t = len2 > 0 ? std::clamp(((p[i].x - a.x) * dx + (p[i].y - a.y) * dy) / len2, 0.0, 1.0) : 0;
+            best = d, at = Placed{e, t, i};
+          }
+        if (at) on_wall.push_back(*at);
+        else off_wall.push_back(i);
+      }
+      if (2 * on_wall.size() < chain.size()) continue;
+      // Into the earlier polygon from its last edge back, each edge's new
+      // points in their order along it.
+      std::sort(on_wall.begin(), on_wall.end(), [](const Placed& a, const Placed& b) {
+        return a.edge != b.edge ? a.edge > b.edge : a.t > b.t;
+      });
+      for (const Placed& q : on_wall) earlier.insert(earlier.begin() + static_cast<std::ptrdiff_t>(q.edge + 1), q.hit);
+      if (!off_wall.empty()) left.push_back(std::move(off_wall));
+      ++folded;
+      merged = true;
+      break;
+    }
+    if (!merged) kept.push_back(std::move(chain));
+  }
+  closed = std::move(kept);
+  return folded;
 }
 
 /// Joins chains end to end or closes them, cheapest first; a chain whose ends
@@ -218,9 +310,14 @@ AssembledLevel assemble_level(const std::vector<LevelHit>& hits, double z, const
     }
   }
 
-  std::vector<Chain> chains = options.ordered ? chain_ordered(points, gap) : chain_unordered(points, gap);
+  std::vector<Chain> chains =
+      options.ordered ? chain_ordered(points, gap, spacing, min_points) : chain_unordered(points, gap);
   std::vector<Chain> left;
   std::vector<Chain> closed = close_chains(std::move(chains), points, gap, min_points, left);
+  out.retraced = fold_retraces(closed, points, toward, spacing, left);
+  if (out.retraced > 0)
+    out.warnings.push_back(std::to_string(out.retraced) +
+                           " contour(s) followed twice: their hits merged into the first trace's contour");
 
   // Fold stragglers into the nearest edge of a contour, or call them outliers.
   for (const Chain& fragment : left)

@@ -6,7 +6,8 @@
 //
 //   project onto the plane ─► merge duplicates ─► chain nearest neighbours
 //   (a step longer than gap_factor * point_spacing ends a chain) ─► join the
-//   chains end to end, or close them ─► fold stragglers back in ─► drop
+//   chains end to end, or close them ─► merge a contour followed twice into
+//   one ─► fold stragglers back in ─► drop
 //   isolated hits and spikes ─► contours
 //
 // The contours are still ball-centre paths: stylus_compensation.hpp turns
@@ -50,6 +51,7 @@ struct AssembledLevel {
   std::size_t duplicates = 0;     ///< merged (closer than 1% of point spacing, or than a quarter spacing to the previous hit of their contour)
   std::size_t outliers = 0;       ///< isolated hits, spikes and fragments too short to be a contour
   std::size_t gaps = 0;           ///< contours closed across a gap longer than the threshold
+  std::size_t retraced = 0;       ///< contours followed a second time, merged into the first trace's
   std::vector<std::string> warnings;
 
   /// The contours as reconstruct takes them.

@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include "reconstruct/contour.hpp"
 #include "reconstruct/geometry.hpp"
 
 namespace lamina::daemon {
@@ -32,6 +33,67 @@ AssemblyOptions spacing(double s, bool ordered = false) {
   o.point_spacing = s;
   o.ordered = ordered;
   return o;
+}
+
+/// A shape's ball-centre path as a contour-follow walk touches it: hits
+/// every `step` mm along the closed polygon `path` (counter-clockwise round
+/// material, clockwise round a hole, so the material is on the left),
+/// beginning `start` mm along it, each probed toward the material (the left
+/// normal), all turned by `degrees` about the origin and moved by `shift`,
+/// with normal noise of `sigma` mm. The touch that would reach the first hit
+/// again closes the trace and is not kept, as in ContourTrace.
+std::vector<LevelHit> follow(const std::vector<Point2>& path, double step, double start, double degrees, Point2 shift,
+                             double sigma = 0, unsigned seed = 1) {
+  std::vector<double> at{0};
+  for (std::size_t i = 0; i < path.size(); ++i) {
+    const Point2& a = path[i];
+    const Point2& b = path[(i + 1) % path.size()];
+    at.push_back(at.back() + std::hypot(b.x - a.x, b.y - a.y));
+  }
+  const double length = at.back();
+  const double turn = degrees * std::numbers::pi / 180, c = std::cos(turn), s = std::sin(turn);
+  std::mt19937 random(seed);
+  std::normal_distribution<double> noise(0, sigma > 0 ? sigma : 1);
+  std::vector<LevelHit> hits;
+  const auto count = static_cast<int>(std::floor(length / step));
+  for (int k = 0; k < count; ++k) {
+    const double u = std::fmod(start + k * step, length);
+    const auto e = static_cast<std::size_t>(std::upper_bound(at.begin(), at.end(), u) - at.begin() - 1);
+    const Point2& a = path[e % path.size()];
+    const Point2& b = path[(e + 1) % path.size()];
+    const double len = at[e + 1] - at[e], t = (u - at[e]) / len;
+    Point2 q{a.x + t * (b.x - a.x), a.y + t * (b.y - a.y)};
+    const Point2 in{-(b.y - a.y) / len, (b.x - a.x) / len};
+    if (sigma > 0) q.x += noise(random), q.y += noise(random);
+    hits.push_back({{c * q.x - s * q.y + shift.x, s * q.x + c * q.y + shift.y, 0}, {c * in.x - s * in.y, s * in.x + c * in.y, 0}});
+  }
+  return hits;
+}
+
+std::vector<Point2> ring(double cx, double cy, double radius, bool hole = false, int sides = 180) {
+  std::vector<Point2> p;
+  for (int i = 0; i < sides; ++i) {
+    const double a = (hole ? -1 : 1) * 2 * std::numbers::pi * i / sides;
+    p.push_back({cx + radius * std::cos(a), cy + radius * std::sin(a)});
+  }
+  return p;
+}
+
+std::vector<Point2> rectangle(double x0, double y0, double x1, double y1) { return {{x0, y0}, {x1, y0}, {x1, y1}, {x0, y1}}; }
+
+void append(std::vector<LevelHit>& hits, const std::vector<LevelHit>& more) { hits.insert(hits.end(), more.begin(), more.end()); }
+
+/// What the skin says of the level: "" when it takes it.
+std::string refusal(const AssembledLevel& level) {
+  const auto clean = reconstruct::clean_level(level.raw());
+  return clean ? std::string() : clean.error().message;
+}
+
+std::vector<double> areas(const AssembledLevel& level) {
+  std::vector<double> a;
+  for (const auto& c : level.contours) a.push_back(std::fabs(reconstruct::signed_area(c.points)));
+  std::sort(a.begin(), a.end());
+  return a;
 }
 
 double longest_edge(const std::vector<Point2>& p) {
@@ -103,6 +165,75 @@ TEST(LevelAssembly, ContourFollowOfTwoContoursInSequenceSplitsAtTheJump) {
   ASSERT_EQ(level.contours.size(), 2u);
   EXPECT_EQ(level.contours[0].points.size(), 63u);
   EXPECT_EQ(level.contours[1].points.size(), 63u);
+}
+
+// A contour followed a second time from another start (the walk met a wall
+// it had followed and followed it again): one contour, the hits of both
+// traces on it, simple, the area of the section.
+TEST(LevelAssembly, AContourFollowedTwiceFromAnotherStartIsOneSimpleContour) {
+  const std::vector<std::vector<Point2>> shapes{ring(0, 0, 15), rectangle(-20, -8, 20, 8),
+                                                {{0, 0}, {30, 0}, {30, 24}, {18, 24}, {18, 6}, {12, 6}, {12, 24}, {0, 24}}};
+  for (std::size_t k = 0; k < shapes.size(); ++k)
+    for (double degrees : {0.0, 37.0, 113.0, 251.0}) {
+      SCOPED_TRACE("shape " + std::to_string(k) + ", turned " + std::to_string(degrees));
+      const Point2 shift{140, 120};
+      auto hits = follow(shapes[k], 2, 0.3, degrees, shift, 0.002, 1);
+      const std::size_t first = hits.size();
+      append(hits, follow(shapes[k], 2, 0.4 * reconstruct::perimeter(shapes[k]) + 1.1, degrees, shift, 0.002, 2));
+      const auto level = assemble_level(hits, 0, k_flat, spacing(2, true));
+      ASSERT_EQ(level.contours.size(), 1u);
+      EXPECT_EQ(refusal(level), "");
+      EXPECT_EQ(level.retraced, 1u);
+      EXPECT_GE(level.contours[0].points.size(), first);
+      const double area = std::fabs(reconstruct::signed_area(shapes[k]));
+      EXPECT_NEAR(areas(level)[0], area, 0.02 * area);
+    }
+}
+
+// Neighbouring pieces followed one after the other, the second begun next to
+// where the first closed, nearer than the gap threshold: two contours, each
+// its own, not one chain whose bridging edges cross.
+TEST(LevelAssembly, NeighboursFollowedOneAfterTheOtherStayApart) {
+  for (double apart : {1.0, 3.0, 5.0})
+    for (double degrees : {0.0, 37.0, 200.0}) {
+      SCOPED_TRACE("ball paths " + std::to_string(apart) + " mm apart, turned " + std::to_string(degrees));
+      const Point2 shift{60, 200};
+      // Two branches side by side: each trace begins at its point nearest the other.
+      auto hits = follow(ring(0, 0, 10), 2, 0, degrees, shift);
+      append(hits, follow(ring(20 + apart, 0, 10), 2, std::numbers::pi * 10, degrees, shift));
+      auto level = assemble_level(hits, 0, k_flat, spacing(2, true));
+      ASSERT_EQ(level.contours.size(), 2u);
+      EXPECT_EQ(refusal(level), "");
+      EXPECT_EQ(level.retraced, 0u);
+      EXPECT_NEAR(areas(level)[0], std::numbers::pi * 100, 0.02 * std::numbers::pi * 100);
+      EXPECT_NEAR(areas(level)[1], std::numbers::pi * 100, 0.02 * std::numbers::pi * 100);
+      // A hole followed from inside right after the wall round it.
+      hits = follow(ring(0, 0, 10 + apart + 4), 2, 0, degrees, shift);
+      append(hits, follow(ring(0, 0, 4, true), 2, 0, degrees, shift));
+      level = assemble_level(hits, 0, k_flat, spacing(2, true));
+      ASSERT_EQ(level.contours.size(), 2u);
+      EXPECT_EQ(refusal(level), "");
+    }
+}
+
+// Two bodies across a slot whose ball-centre paths run 0.8 mm apart, the
+// first followed twice: the second trace goes into the first's contour, and
+// the slot's far wall (material on the other side) stays with its own body.
+TEST(LevelAssembly, TheFarWallOfANarrowSlotIsNotTakenForARetrace) {
+  for (double degrees : {0.0, 37.0, 90.0, 301.0}) {
+    SCOPED_TRACE("turned " + std::to_string(degrees));
+    const Point2 shift{150, 150};
+    const auto left = rectangle(-30, -10, 0, 10), right = rectangle(0.8, -10, 30.8, 10);
+    auto hits = follow(left, 2, 0.5, degrees, shift, 0.002, 3);
+    append(hits, follow(right, 2, 0.5, degrees, shift, 0.002, 4));
+    append(hits, follow(left, 2, 37.3, degrees, shift, 0.002, 5));
+    const auto level = assemble_level(hits, 0, k_flat, spacing(2, true));
+    ASSERT_EQ(level.contours.size(), 2u);
+    EXPECT_EQ(refusal(level), "");
+    EXPECT_EQ(level.retraced, 1u);
+    EXPECT_NEAR(areas(level)[0], 600, 12);
+    EXPECT_NEAR(areas(level)[1], 600, 12);
+  }
 }
 
 TEST(LevelAssembly, IsolatedHitsAndSpikesAreRejected) {
