@@ -76,7 +76,29 @@ Point2 LevelWalk::reference() const {
 bool LevelWalk::near_found(Point2 p, double tolerance) const {
   for (const auto& c : found_)
     if (distance_to_polyline(p, c.points, c.closed) < tolerance) return true;
+  for (const Point2& q : touches_on_followed_)
+    if (distance(p, q) < tolerance) return true;
   if (trace_ && distance_to_polyline(p, trace_->points(), false) < tolerance) return true;
+  return false;
+}
+
+bool LevelWalk::on_followed(Point2 touch, Point2 direction) const {
+  // Within half a spacing of a closed contour's polygon (its chords stray
+  // from the ball-centre path by their sagitta: up to about a stylus radius
+  // round a sharp corner probed every point_spacing) and probed toward the
+  // same material as that contour's hits there. A different wall that near
+  // has its material on the other side (the far side of a slot, a
+  // neighbouring branch): the same side that near would be the same wall.
+  const double tolerance = 0.5 * o_.point_spacing;
+  for (const auto& c : found_) {
+    if (!c.closed || c.points.size() < 3 || c.directions.size() != c.points.size()) continue;
+    const std::size_t n = c.points.size();
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::size_t j = (i + 1) % n;
+      if (distance_to_segment(touch, c.points[i], c.points[j]) >= tolerance) continue;
+      if (dot(direction, c.directions[i] + c.directions[j]) > 0) return true;
+    }
+  }
   return false;
 }
 
@@ -261,6 +283,16 @@ bool LevelWalk::report(const StepReport& outcome) {
     case Action::contact_probe:
       action_ = Action::none;
       if (outcome.kind != StepReport::Kind::touched) return false;
+      if (on_followed(contact, probe_direction_)) {
+        // The touch lies on a contour this walk followed already (a seek of
+        // a predicted contour another one's trace covered, a search line
+        // that met a followed wall off its polygon round a corner). Following
+        // it again would hand the assembly the same loop twice, and the two
+        // traces of one wall cross each other at every other hit. Kept, so
+        // later lines know the wall there.
+        touches_on_followed_.push_back(contact);
+        return false;
+      }
       trace_ = std::make_unique<ContourTrace>(o_, z_, contact, probe_direction_, plane(at_));
       trace_found_by_ = probe_found_by_;
       trace_hole_ = probe_hole_;
@@ -681,6 +713,7 @@ nlohmann::json LevelWalk::search_report() const {
           {"hole_columns_descended", descents_},
           {"unreachable_holes", unreachable_holes_},
           {"pieces_met_on_the_way", pieces_on_the_way_},
+          {"touches_on_followed", touches_on_followed_.size()},
           {"blocked_routes", route_blocks_},
           {"contours", found_.size()},
           {"closed", closed}};

@@ -105,6 +105,8 @@ private:
   bool clear(Point2 a, Point2 b) const;
   bool near_found(Point2 p, double tolerance) const;
   bool inside_found_hole(Point2 p, double margin) const;
+  /// A touch (probed going `direction`) on a wall a closed contour of this walk followed.
+  bool on_followed(Point2 touch, Point2 direction) const;
   void probe_toward(Point2 contact, const std::string& found_by, bool hole);
   void finish_trace();
   void build_search_lines();
@@ -155,6 +157,7 @@ private:
   bool probe_hole_ = false, trace_hole_ = false;
   Point2 probe_direction_{};
   std::vector<FoundContour> found_;
+  std::vector<Point2> touches_on_followed_;  ///< contact probes that met a followed contour (no new trace)
 
   // the search lines
   struct SearchLine {
