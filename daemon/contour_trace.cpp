@@ -184,8 +184,15 @@ bool ContourTrace::accept(Point2 hit, Point2 direction, std::optional<Prediction
     return false;
   }
   // Closed? The first point lies on the step just made, or the step ends
-  // by one of the first few (a corner where the contour began).
-  if (points_.size() >= 4 && travelled_ > 3 * o_.point_spacing && farthest_ > 2 * o_.point_spacing) {
+  // by one of the first few (a corner where the contour began). Only once
+  // the trace has gone away from its start, or round: a contour less than
+  // two spacings across (a small hole, a thin pin, the tip of a branch)
+  // never gets that far from its first point, and its trace went round and
+  // round, a loop of laps that crosses itself at every one.
+  const Point2 chord = unit(hit - previous);
+  const double turned = points_.size() >= 2 ? turned_ + std::atan2(cross(chord_, chord), dot(chord_, chord)) : 0;
+  const bool round = std::abs(turned) > 1.5 * std::numbers::pi;
+  if (points_.size() >= 4 && ((travelled_ > 3 * o_.point_spacing && farthest_ > 2 * o_.point_spacing) || round)) {
     bool back = distance_to_segment(points_.front(), previous, hit) < 0.6 * o_.point_spacing;
     for (std::size_t i = 0; i < std::min<std::size_t>(3, points_.size() / 4) && !back; ++i)
       back = distance(hit, points_[i]) < 0.75 * o_.point_spacing;
@@ -195,8 +202,9 @@ bool ContourTrace::accept(Point2 hit, Point2 direction, std::optional<Prediction
     }
   }
   travelled_ += moved;
+  turned_ = turned;
+  chord_ = chord;
   farthest_ = std::max(farthest_, distance(hit, points_.front()));
-  const Point2 chord = unit(hit - previous);
   if (points_.size() >= 2) {
     const double angle = std::atan2(cross(tangent_, chord), dot(tangent_, chord));
     // tangent_ is the tangent at `previous`: the chord turns by half the

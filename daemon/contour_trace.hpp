@@ -89,6 +89,8 @@ private:
   bool narrowed_ = false;       ///< the approach was cut short by a slot's far wall
   std::deque<double> errors_;   ///< recent |prediction error| along the normal, mm
   double travelled_ = 0;
+  double turned_ = 0;           ///< signed sum of the turns between successive chords, radians
+  Point2 chord_{};              ///< unit, the last chord (from the point before the last to the last)
   int misses_ = 0, blocks_ = 0;
   std::size_t misses_total_ = 0, hop_stops_ = 0, steps_ = 0;
   /// The step in flight: what it predicted, and whether it probes toward a contact.

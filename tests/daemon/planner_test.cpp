@@ -18,6 +18,7 @@
 #include "daemon/level_walk.hpp"
 #include "daemon/plane_geometry.hpp"
 #include "daemon/survey.hpp"
+#include "reconstruct/contour.hpp"
 #include "reconstruct/geometry.hpp"
 
 namespace lamina::daemon {
@@ -396,6 +397,56 @@ TEST(LevelWalk, FindsAHoleNoPredictionGaveFromAbove) {
     }
   EXPECT_TRUE(found_hole);
   EXPECT_GT(map.columns(), 0u);  // the columns come down once; the next level reuses them
+}
+
+TEST(LevelWalk, ATraceRoundAHoleNarrowerThanTwoSpacingsClosesAfterOneLap) {
+  // Holes 2.5 and 1.6 mm across in ball-centre space (4.5 and 3.6 mm
+  // drilled, a 2 mm ball), each in a block, each predicted from below, each
+  // block turned: the trace never gets two spacings from its first point, so
+  // it must close on having gone round, not lap on (a contour of laps crosses
+  // itself, and the skin refuses the level).
+  for (double radius : {1.25, 0.8})
+    for (double degrees : {0.0, 37.0}) {
+      SCOPED_TRACE("hole radius " + std::to_string(radius) + ", block turned " + std::to_string(degrees));
+      const Point2 c{150, 150};
+      const double turn = degrees * std::numbers::pi / 180;
+      auto block_corner = [&](double x, double y) {
+        return Point2{c.x + std::cos(turn) * x - std::sin(turn) * y, c.y + std::sin(turn) * x + std::cos(turn) * y};
+      };
+      Table table{[&](Point2 p, double) {
+        const Point2 d{p.x - c.x, p.y - c.y};
+        const double x = std::cos(turn) * d.x + std::sin(turn) * d.y, y = -std::sin(turn) * d.x + std::cos(turn) * d.y;
+        return std::abs(x) < 20 && std::abs(y) < 20 && distance(p, c) > radius;
+      }};
+      LevelPrediction below{
+          8,
+          {{{block_corner(-20, -20), block_corner(20, -20), block_corner(20, 20), block_corner(-20, 20)}, false},
+           {circle(c, radius, 12), true}},
+          block_corner(20, 0)};
+      SearchMap map = fenced(c, 45);
+      auto w = level_walk(options(), {below}, &map);
+      walk(w, table);
+      table.expect_clean();
+      ASSERT_EQ(w.contours().size(), 2u) << describe(w);
+      std::vector<LevelHit> hits;
+      for (const auto& found : w.contours()) {
+        EXPECT_TRUE(found.closed);
+        if (found.hole) {
+          // One lap: no more hits than the circumference at half a spacing.
+          EXPECT_LE(found.points.size(), 2 * std::numbers::pi * radius / (0.5 * 2) + 2) << describe(w);
+          for (const auto& p : found.points) EXPECT_NEAR(distance(p, c), radius, 1e-3);
+        }
+        for (std::size_t i = 0; i < found.points.size(); ++i)
+          hits.push_back({{found.points[i].x, found.points[i].y, 10},
+                          {found.directions[i].x, found.directions[i].y, 0}});
+      }
+      AssemblyOptions assembly;
+      assembly.point_spacing = 2;
+      assembly.ordered = true;
+      const auto level = assemble_level(hits, 10, PlaneFrame{}, assembly);
+      const auto clean = reconstruct::clean_level(level.raw());
+      EXPECT_TRUE(clean) << clean.error().message;
+    }
 }
 
 TEST(LevelWalk, NeverLeavesTheEnvelope) {
