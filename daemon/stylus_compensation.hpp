@@ -18,7 +18,6 @@ struct CompensationReport {
   std::size_t contours_from_nesting = 0;     ///< material side taken from containment depth
   std::size_t points_removed = 0;            ///< offset points that folded back (concave cusps)
   std::size_t contours_dropped = 0;          ///< collapsed below three points
-  std::size_t folds_removed = 0;             ///< loops cut off where the offset crossed itself, turning against the contour
 };
 
 /// The surface contours of an assembled level. radius 0 returns the contours as they are.

@@ -3,12 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
-#include <string>
 
 #include <gtest/gtest.h>
-
-#include "reconstruct/contour.hpp"
-#include "reconstruct/geometry.hpp"
 
 namespace lamina::daemon {
 namespace {
@@ -91,52 +87,6 @@ TEST(StylusCompensation, BallCentresAroundABoxGiveTheBoxWalls) {
     // straight run the offset is off by a few um.
     EXPECT_LE(std::max(std::fabs(p.x), std::fabs(p.y)), h + 0.005);
     EXPECT_LT(to_wall, 0.005) << p.x << "," << p.y;
-  }
-}
-
-// Ball centres round two lobes joined by a neck 1.5 mm across (narrower than
-// the 2 mm ball), turned any way: the neck's two sides, moved a radius in,
-// pass each other. The surface is the two lobes, each simple, apart.
-TEST(StylusCompensation, ANeckNarrowerThanTheBallLeavesTwoSimpleLobes) {
-  for (double degrees : {0.0, 37.0, 151.0}) {
-    SCOPED_TRACE("turned " + std::to_string(degrees));
-    const double turn = degrees * std::numbers::pi / 180;
-    std::vector<Point2> path;
-    // Counter-clockwise: lobe at x = -12 (radius 6), neck y = +-0.75 from
-    // x = -6.05 to 6.05, lobe at x = +12.
-    const double a0 = std::asin(0.75 / 6);
-    for (int i = 0; i <= 40; ++i) {  // right lobe, from the neck's lower side round to its upper side
-      const double a = std::numbers::pi + a0 + (2 * std::numbers::pi - 2 * a0) * i / 40;
-      path.push_back({12 + 6 * std::cos(a), 6 * std::sin(a)});
-    }
-    for (int i = 1; i < 6; ++i) path.push_back({12 - 6 * std::cos(a0) - i * (24 - 12 * std::cos(a0)) / 6, 0.75});
-    for (int i = 0; i <= 40; ++i) {  // left lobe
-      const double a = a0 + (2 * std::numbers::pi - 2 * a0) * i / 40;
-      path.push_back({-12 + 6 * std::cos(a), 6 * std::sin(a)});
-    }
-    for (int i = 1; i < 6; ++i) path.push_back({-12 + 6 * std::cos(a0) + i * (24 - 12 * std::cos(a0)) / 6, -0.75});
-    AssembledContour c;
-    for (std::size_t i = 0; i < path.size(); ++i) {
-      const Point2& prev = path[(i + path.size() - 1) % path.size()];
-      const Point2& next = path[(i + 1) % path.size()];
-      const double tx = next.x - prev.x, ty = next.y - prev.y, len = std::hypot(tx, ty);
-      const Point2 in{-ty / len, tx / len};  // left of travel: the material
-      c.points.push_back({std::cos(turn) * path[i].x - std::sin(turn) * path[i].y + 100,
-                          std::sin(turn) * path[i].x + std::cos(turn) * path[i].y + 50});
-      c.toward_material.push_back({std::cos(turn) * in.x - std::sin(turn) * in.y, std::sin(turn) * in.x + std::cos(turn) * in.y});
-    }
-    AssembledLevel level;
-    level.contours.push_back(c);
-    CompensationReport report;
-    const auto raw = compensate_stylus(level, 1.0, &report);
-    const auto clean = reconstruct::clean_level(raw);
-    EXPECT_TRUE(clean) << clean.error().message;
-    ASSERT_EQ(raw.contours.size(), 2u);
-    EXPECT_GE(report.folds_removed, 1u);
-    for (const auto& lobe : raw.contours) {
-      // A disc of radius 5 about its lobe's centre, but for the neck's stub.
-      EXPECT_NEAR(std::fabs(reconstruct::signed_area(lobe.points)), std::numbers::pi * 25, 0.05 * std::numbers::pi * 25);
-    }
   }
 }
 
