@@ -2,6 +2,7 @@
 // size limits, authorize, route, write, repeat while keep-alive; hand an
 // upgrade to /api/v1/events over to the WebSocket session.
 
+#include <array>
 #include <algorithm>
 #include <charconv>
 
@@ -62,7 +63,6 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
         return self->shutdown();
       }
       if (ec) return self->shutdown();
-      self->context_->sessions->heard(self.get());
       self->parse_first_bytes();
     });
   }
@@ -77,8 +77,14 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
     beast::error_code ec;
     const std::size_t used = parser_->put(buffer_.data(), ec);
     buffer_.consume(used);
-    if (ec == http::error::need_more) return read_rest_of_header();
+    if (ec == http::error::need_more) {
+      context_->sessions->heard(this);
+      return read_rest_of_header();
+    }
     on_header(ec, used);
+    // Promoted or answered by now; a stranger still (a request without a
+    // token, its body to come) is one that has spoken, no longer protected.
+    context_->sessions->heard(this);
   }
 
   void read_rest_of_header() {
@@ -340,8 +346,20 @@ void start_http_session(net::ip::tcp::socket socket, std::shared_ptr<ServerConte
 }
 
 void start_http_session(net::ip::tcp::socket socket, std::shared_ptr<ServerContext> context, std::string address) {
+  // A whole request header already waiting (peeked, nothing consumed): an
+  // operator's request comes whole within a round trip, a crowd's trickle
+  // does not; the budgets keep such a connection until its first read.
+  bool whole = false;
+  {
+    std::array<char, 4096> peek{};
+    beast::error_code ec;
+    socket.non_blocking(true, ec);
+    const std::size_t n = ec ? 0 : socket.receive(net::buffer(peek), net::socket_base::message_peek, ec);
+    if (!ec) whole = std::string_view(peek.data(), n).find("\r\n\r\n") != std::string_view::npos;
+    socket.non_blocking(false, ec);
+  }
   auto session = std::make_shared<HttpSession>(std::move(socket), context);
-  if (const std::size_t closed = context->sessions->admit(session, address); closed > 0)
+  if (const std::size_t closed = context->sessions->admit(session, address, whole); closed > 0)
     context->logger->debug("{} unauthenticated connection(s) closed to admit one from {}", closed, address);
   session->run();
 }

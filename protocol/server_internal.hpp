@@ -52,7 +52,10 @@ class SessionManager {
 
   /// A new connection from `address`. Closes (outside the lock) the strangers
   /// that make room for it; returns how many.
-  std::size_t admit(const std::shared_ptr<Session>& session, const std::string& address);
+  /// `whole`: a whole request header was already waiting on the socket when
+  /// it was accepted (peeked): it is closed to make room only when every
+  /// other stranger is one too, since its first read promotes or refuses it.
+  std::size_t admit(const std::shared_ptr<Session>& session, const std::string& address, bool whole = false);
   /// The session's request showed a valid token of `role`. False when that
   /// budget (or, for a viewer, its address's) is full: answer 503 and close.
   /// A session never moves down (an operator's later request without a
@@ -81,6 +84,7 @@ class SessionManager {
     Kind kind = Kind::stranger;
     std::uint64_t order = 0;  ///< admission order: the oldest stranger goes first
     bool heard = false;       ///< a stranger that has sent bytes, yet no whole header
+    bool whole = false;       ///< a whole header was waiting when it was accepted
   };
   struct PerAddress {
     std::size_t strangers = 0, viewers = 0;

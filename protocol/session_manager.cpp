@@ -51,17 +51,22 @@ std::unordered_map<Session*, SessionManager::Entry>::iterator SessionManager::ol
   // A stranger just accepted has had no chance to show a token; under a
   // crowd that reconnects as fast as it is closed, taking the oldest alone
   // would close an operator's connection before its first read.
-  auto fallback = sessions_.end();
+  auto fallback = sessions_.end(), last_resort = sessions_.end();
   for (const auto& [order, raw] : strangers_) {
     auto it = sessions_.find(raw);
     if (it == sessions_.end() || (!address.empty() && it->second.address != address)) continue;
+    if (it->second.whole) {
+      if (last_resort == sessions_.end()) last_resort = it;
+      continue;
+    }
     if (it->second.heard) return it;
     if (fallback == sessions_.end()) fallback = it;
   }
+  if (fallback == sessions_.end()) return last_resort;
   return fallback;
 }
 
-std::size_t SessionManager::admit(const std::shared_ptr<Session>& session, const std::string& address) {
+std::size_t SessionManager::admit(const std::shared_ptr<Session>& session, const std::string& address, bool whole) {
   std::vector<std::shared_ptr<Session>> evicted;
   {
     std::lock_guard lock(mutex_);
@@ -82,7 +87,7 @@ std::size_t SessionManager::admit(const std::shared_ptr<Session>& session, const
       if (it == sessions_.end()) break;
       evicted.push_back(evict_locked(it));
     }
-    Entry entry{session, address, Kind::stranger, next_order_++};
+    Entry entry{session, address, Kind::stranger, next_order_++, whole, whole};
     strangers_[entry.order] = session.get();
     ++addresses_[address].strangers;
     ++counts_.strangers;
@@ -128,7 +133,10 @@ std::optional<Role> SessionManager::role_of(Session* session) const {
 
 void SessionManager::heard(Session* session) {
   std::lock_guard lock(mutex_);
-  if (auto it = sessions_.find(session); it != sessions_.end()) it->second.heard = true;
+  if (auto it = sessions_.find(session); it != sessions_.end()) {
+    it->second.heard = true;
+    it->second.whole = false;
+  }
 }
 
 void SessionManager::replace(Session* old_session, const std::shared_ptr<Session>& new_session) {
