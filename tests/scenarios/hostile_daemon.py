@@ -440,6 +440,12 @@ def case_fault_abort():
     folder = os.path.join(d.state, s.get("scan_id", "?"))
     report = os.path.join(folder, "report.json")
     check(code == 200 and s.get("state") == "aborted", "abort in the fault state: %d %s, state %s" % (code, body[:60], s.get("state")))
+    # The status says aborted as the scan's thread starts to write its results
+    # (report.json then says aborted too): they are on disk a moment later.
+    until = time.time() + 10
+    while time.time() < until and not (os.path.exists(report) and os.path.exists(os.path.join(folder, "mesh.ply"))):
+        time.sleep(0.05)
+    time.sleep(0.2)
     check(os.path.exists(report) and json.load(open(report)).get("state") == "aborted",
           "... and the aborted scan's report.json is written in %s" % folder)
     d.stop()
