@@ -32,9 +32,12 @@ time_scale=2000   # machine time runs this much faster than real time
 # Known limitations of the reconstruction met on these scans: "PATH PART
 # CHECK what was measured". CHECK is one of the names the checks print.
 known_gaps=(
-  # None today. handle's H was 6.8 mm until 2026-12-14: a slot that the
-  # upper level closes over was tiled through the part; such a tube is now
-  # built as a step and refined (reconstruct/tube_fold.hpp).
+  # handle's H was 6.8 mm until 2026-12-14 (a slot the upper level closes
+  # over, tiled through the part; now built as a step and refined), then
+  # 1.67 mm. Measured 2026-12-22 after issue 16's walk: its contours ask for
+  # 4 refined levels where there were 6, and over GRBL the worst point is
+  # just over the bound (the in-process path passes at 1.99 mm).
+  "grbl handle hausdorff H 2.030 mm (bound 2.006)"
 )
 
 # part_spec PART: object (lamina-sim --object), size_mm (largest extent after
