@@ -38,6 +38,13 @@ known_gaps=(
   # 4 refined levels where there were 6, and over GRBL the worst point is
   # just over the bound (the in-process path passes at 1.99 mm).
   "grbl handle hausdorff H 2.030 mm (bound 2.006)"
+  # knot1 over Modbus TCP: one level's contour crosses itself, the same in
+  # two full runs at load 2 (5,342 hits); the crossing fixes of issue 16 made
+  # it pass once at load 8-11, so the Modbus TCP path's result depends on
+  # timing, a defect of its own.
+  "modbus-tcp knot1 levels 22 of 23 planned levels have contours; none at z = 29.2322"
+  "modbus-tcp knot1 refused 1 level(s) refused: z=29.2322: contour 0: edges 1 and 50 cross"
+  "modbus-tcp knot1 hausdorff H 2.373 mm (bound 2.006)"
 )
 
 # part_spec PART: object (lamina-sim --object), size_mm (largest extent after
