@@ -130,13 +130,17 @@ std::optional<Step> RadialSweep::next() {
     if (!o_.envelope.contains(s) || !clip_to_envelope(o_.envelope, s, t)) continue;
     Step step;
     step.purpose = "radial";
-    if (first) {
+    if (first || !swept_) {
       // Up where the stylus stands, over, and down to the border from
-      // above: the part is inside the region.
+      // above: the part is inside the region. Also after a ray whose way
+      // to its start was blocked (a region that cuts the part): its start
+      // was never swept, so the way back along it is not known to be free.
       Vec3 up = at_, above = s;
       up.z = above.z = o_.clearance_z;
       if (!o_.envelope.contains(above)) continue;
-      if (at_.z < o_.clearance_z) step.travel.push_back({up, Leg::Kind::guarded});
+      // Up by a free way (back along the path it came, where straight up
+      // meets an overhang of the part).
+      if (at_.z < o_.clearance_z) step.travel.push_back({up, Leg::Kind::escape});
       step.travel.push_back({above, Leg::Kind::guarded});
     } else {
       // Back out along the last ray (the probe swept it), then along the
@@ -153,6 +157,8 @@ std::optional<Step> RadialSweep::next() {
 }
 
 bool RadialSweep::report(const StepReport& outcome) {
+  at_ = outcome.at;
+  swept_ = outcome.kind == StepReport::Kind::touched || outcome.kind == StepReport::Kind::missed;
   if (outcome.kind != StepReport::Kind::touched) return false;
   hits_.push_back({outcome.contact, o_.frame.to_machine(last_dir_, 0)});
   return true;

@@ -151,6 +151,7 @@ private:
   std::size_t rays_, next_ray_ = 0;
   Vec3 at_;
   Vec3 last_start_;             ///< where the last ray began, on the border
+  bool swept_ = false;          ///< the last ray's probe ran from last_start_ (a touch or a miss)
   Point2 last_dir_{};
   std::vector<LevelHit> hits_;
 };

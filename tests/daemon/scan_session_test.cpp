@@ -947,6 +947,33 @@ TEST_P(ScanPlanFieldTest, APostedFieldDoesWhatTheSameFieldInTheConfigDoes) {
   EXPECT_FALSE(posted == configured) << field.name << " = " << field.value.dump() << " changed nothing";
 }
 
+// A radial sweep whose region cuts the part (sphere:20 at (150, 150), 130 to
+// 170 mm across): a ray whose way to its start met the part never swept
+// that start, so the next ray comes from above by a free way, never by a
+// plain move back along it. Before, the machine refused 102 plain moves
+// into the part on the first of these (each a crash on a GRBL table) and
+// a level start under the sphere's overhang blocked every later step.
+TEST_F(ScanPlanTest, ARadialSweepOfAPartTheRegionCutsNeverDrivesIntoIt) {
+  for (const std::string lines : {"region_min = [140, 110]\n", "region_max = [160, 190]\n",
+                                  "region_min = [135, 140]\nregion_max = [190, 190]\n"}) {
+    session_.reset();
+    if (device_) device_->close();
+    std::filesystem::remove_all(dir_ / "state");
+    build_from(with_scan_lines(config_text(dir_ / "state", 0, "radial"), lines));
+    ASSERT_TRUE(session_->start(std::nullopt).ok()) << lines;
+    ASSERT_EQ(session_->wait(), ScanState::done) << lines << record_->status().fault_reason;
+    const auto probing = record_->report()["probing"];
+    EXPECT_EQ(probing["refused_moves"].get<std::uint64_t>(), 0u) << lines << probing.dump();
+    // What lies outside the region is not scanned, and a region that cuts
+    // the part is the operator's mistake: the bar here is safety. With the
+    // part's edge just inside or outside the border, the levels still close
+    // (z = 2 finds 3 hits and no contour under the sphere, cut or not).
+    if (lines.find("135") == std::string::npos) {
+      EXPECT_GE(record_->status().levels_done, 9) << lines;
+    }
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(
     EveryScanField, ScanPlanFieldTest,
     // Levels along the tilted normal: at z = 2 the region's far side
